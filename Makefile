@@ -1,0 +1,38 @@
+# Two commands set everything up on a fresh machine:
+#   make studio   -> .venv (created on first use), then the studio on the shipped defaults
+#   make test     -> .venv with test extras, Debian chromium for browser tests, then pytest
+PY ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+# The CPU wheel. A GPU user: make TORCH="torch==2.13.0 --index-url <PyTorch's CUDA wheel index>"
+TORCH ?= torch==2.13.0
+PYTEST_ARGS ?=
+
+.PHONY: studio test test-all install clean-venv
+
+$(BIN)/.installed: pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q $(TORCH)
+	$(BIN)/pip install -q -e '.[test]'
+	touch $@
+
+install: $(BIN)/.installed
+
+studio: $(BIN)/.installed
+	$(BIN)/discoforcing studio
+
+# Browser tests need Debian's chromium; audio needs libportaudio2 (both via apt, as root).
+system-deps:
+	@if ! command -v chromium >/dev/null 2>&1 || ! ldconfig -p | grep -q libportaudio; then \
+	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium libportaudio2 >/dev/null; \
+	  else echo "note: install chromium and libportaudio2 for the browser tests"; fi; fi
+
+test: $(BIN)/.installed system-deps
+	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+test-all: $(BIN)/.installed system-deps
+	$(BIN)/python -m pytest -q -m '' $(PYTEST_ARGS)
+
+clean-venv:
+	rm -rf $(VENV)

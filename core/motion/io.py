@@ -1,0 +1,130 @@
+"""Motion files: the ``.npz`` schema of DESIGN.md (write, read, validate)."""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from core.motion.fk import forward_kinematics
+from core.motion.rep272 import FEATURE_DIM, encode_272
+from core.motion.skeleton import NUM_JOINTS
+
+FPS = 30
+
+
+class MotionFileError(ValueError):
+    """A motion file that is missing, unreadable or breaks the schema (message names both)."""
+
+
+@dataclass
+class Motion:
+    """One motion clip in the world frame (y up, metres, 30 fps)."""
+
+    rotations: np.ndarray  # (T, 22, 3, 3) parent-relative, root global
+    root: np.ndarray  # (T, 3)
+    offsets: np.ndarray  # (22, 3)
+    joints: np.ndarray | None = None  # (T, 22, 3); FK of the above when None
+    features: np.ndarray | None = None  # (T, 272); encoded from the above when None
+    fps: int = FPS
+    meta: dict[str, Any] = field(default_factory=dict)
+    audio: str | None = None
+    beats: np.ndarray | None = None
+    downbeats: np.ndarray | None = None
+    silence: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        self.rotations = np.asarray(self.rotations, dtype=np.float32)
+        self.root = np.asarray(self.root, dtype=np.float32)
+        self.offsets = np.asarray(self.offsets, dtype=np.float32)
+        if self.joints is None:
+            self.joints = forward_kinematics(self.rotations.astype(np.float64), self.root.astype(np.float64), self.offsets.astype(np.float64)).astype(np.float32)
+        if self.features is None:
+            self.features = encode_272(self.rotations, self.root, self.offsets)
+
+    def __len__(self) -> int:
+        return int(self.rotations.shape[0])
+
+
+def validate(data: dict[str, Any], name: str = "motion") -> None:
+    """Raise MotionFileError naming ``name`` and the problem if ``data`` breaks the schema."""
+    for key in ("joints", "rotations", "root", "offsets", "features", "fps"):
+        if key not in data:
+            raise MotionFileError(f"{name}: missing key '{key}'")
+    T = np.shape(data["joints"])[0] if np.ndim(data["joints"]) else -1
+    shapes = {
+        "joints": (T, NUM_JOINTS, 3),
+        "rotations": (T, NUM_JOINTS, 3, 3),
+        "root": (T, 3),
+        "offsets": (NUM_JOINTS, 3),
+        "features": (T, FEATURE_DIM),
+    }
+    for key, shp in shapes.items():
+        a = np.asarray(data[key])
+        if a.shape != shp:
+            raise MotionFileError(f"{name}: '{key}' has shape {a.shape}, expected {shp}")
+        if not np.all(np.isfinite(a)):
+            raise MotionFileError(f"{name}: '{key}' contains NaN or inf")
+    if T < 1:
+        raise MotionFileError(f"{name}: the clip has no frames")
+
+
+def save_motion(path: str | Path, motion: Motion) -> Path:
+    """Write ``motion`` as a DESIGN.md ``.npz``; returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data: dict[str, Any] = {
+        "joints": motion.joints.astype(np.float32),
+        "rotations": motion.rotations.astype(np.float32),
+        "root": motion.root.astype(np.float32),
+        "offsets": motion.offsets.astype(np.float32),
+        "features": np.asarray(motion.features, dtype=np.float32),
+        "fps": np.asarray(motion.fps),
+        "meta": np.asarray(json.dumps(motion.meta, default=_json_default)),
+    }
+    validate(data, str(path))
+    if motion.audio is not None:
+        data["audio"] = np.asarray(motion.audio)
+    for key in ("beats", "downbeats"):
+        v = getattr(motion, key)
+        if v is not None:
+            data[key] = np.asarray(v, dtype=np.int64)
+    if motion.silence is not None:
+        data["silence"] = np.asarray(motion.silence, dtype=np.int64).reshape(-1, 2)
+    with open(path, "wb") as fh:  # np.savez would append .npz to other suffixes
+        np.savez(fh, **data)
+    return path
+
+
+def load_motion(path: str | Path) -> Motion:
+    """Read and validate a motion ``.npz`` (never unpickles objects)."""
+    path = Path(path)
+    if not path.exists():
+        raise MotionFileError(f"{path}: no such file")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except Exception as e:  # zip errors, truncation, object arrays
+        raise MotionFileError(f"{path}: not a readable .npz ({e})") from e
+    validate(data, str(path))
+    meta = json.loads(str(data["meta"])) if "meta" in data else {}
+    return Motion(
+        rotations=data["rotations"], root=data["root"], offsets=data["offsets"], joints=data["joints"],
+        features=data["features"], fps=int(data["fps"]), meta=meta,
+        audio=str(data["audio"]) if "audio" in data else None,
+        beats=data.get("beats"), downbeats=data.get("downbeats"), silence=data.get("silence"),
+    )
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serializable: {type(o)}")

@@ -1,0 +1,1 @@
+"""The ``discoforcing`` command line: a thin layer over ``core``, ``robot`` and ``studio``."""

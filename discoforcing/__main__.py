@@ -1,0 +1,5 @@
+import sys
+
+from discoforcing.cli import main
+
+sys.exit(main())
