@@ -1,0 +1,197 @@
+"""The FIFO streaming sampler (DiscoForcing, Algorithm 1) with temporal guidance.
+
+A latent buffer of at most ``max_tokens`` tokens slides over the stream. Its tail is the
+denoising window of ``l`` tokens whose noise levels follow the monotonic schedule
+(1/l, 2/l, ..., 1 from oldest to newest). Each tick appends one pure-noise token with the
+newest music feature, takes one solver step of size 1/l over the window (optionally split
+into ``substeps``), and emits the oldest window token, which has just reached k = 0.
+
+Temporal guidance (TG) mixes two branches that run in one batched forward pass:
+
+    v = v(x, k_mono, null) + w * [v(x_trap, k_trap, c) - v(x, k_mono, null)]
+
+where ``x_trap`` is the buffer with its distant history re-noised by the trapezoid
+schedule. Classifier-free guidance (CFG), the baseline, keeps the clean history in both
+branches and only drops the music.
+
+The cost per tick is flat: the buffer never grows past ``max_tokens``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Protocol
+
+import torch
+
+from core.model.schedules import mono_schedule, trap_schedule
+
+
+class VelocityModel(Protocol):
+    def velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor) -> torch.Tensor: ...
+
+
+@dataclass(frozen=True)
+class SamplerParams:
+    """Live sampler settings (a snapshot; the engine swaps it between ticks)."""
+
+    window: int = 10  # l: tokens being denoised; also the latency in frames
+    guidance: float = 2.0  # w
+    l_ctx: int = 8  # clean context before the window (trapezoid schedule)
+    l_hist: int = 8  # ramp length of the noisier distant history
+    substeps: int = 1  # solver steps per emitted token (total NFE per token = window * substeps)
+    sampler: str = "tg"  # "tg" (temporal guidance) or "cfg"
+
+
+class StreamingSampler:
+    """FIFO diffusion-forcing sampler over ``batch`` independent streams.
+
+    ``step(c)`` consumes the music feature of the newest frame for each stream, (B, Dc), and
+    returns the emitted clean latent, (B, Dz). Tokens live in the model's normalized latent
+    space. Deterministic given ``seed``.
+    """
+
+    def __init__(self, model: VelocityModel, latent_dim: int, music_dim: int, max_tokens: int,
+                 params: SamplerParams = SamplerParams(), batch: int = 1, seed: int = 0,
+                 init_latent: torch.Tensor | None = None, init_music: torch.Tensor | None = None,
+                 dtype: torch.dtype = torch.float32) -> None:
+        self.model = model
+        self.dz, self.dc, self.max_tokens, self.batch, self.dtype = latent_dim, music_dim, max_tokens, batch, dtype
+        self.params = self._check(params)
+        self.gen = torch.Generator().manual_seed(int(seed))
+        self.tau = 0  # tokens emitted so far
+        self.nan_resets = 0
+        z0 = torch.zeros(batch, latent_dim, dtype=dtype) if init_latent is None else init_latent.to(dtype).expand(batch, latent_dim)
+        c0 = torch.zeros(batch, music_dim, dtype=dtype) if init_music is None else init_music.to(dtype).expand(batch, music_dim)
+        self._rest = z0.clone()
+        # Start from rest: a short clean history of the rest latent, and the window holding the
+        # same latent noised to its monotonic levels, so the first frames continue from rest.
+        l = self.params.window
+        n_hist = min(l, max_tokens - l)
+        self.x = z0[:, None].repeat(1, n_hist, 1)
+        self.c = c0[:, None].repeat(1, n_hist, 1)
+        self.k = torch.zeros(batch, n_hist, dtype=dtype)
+        levels = torch.arange(1, l, dtype=dtype) / l  # levels after the next append shifts them
+        # The window before the first append: l-1 tokens at levels 1/l .. (l-1)/l.
+        eps = self._noise(batch, l - 1)
+        xw = (1 - levels)[None, :, None] * z0[:, None] + levels[None, :, None] * eps
+        self.x = torch.cat([self.x, xw], 1)
+        self.c = torch.cat([self.c, c0[:, None].repeat(1, l - 1, 1)], 1)
+        self.k = torch.cat([self.k, levels[None].repeat(batch, 1)], 1)
+
+    # ------------------------------------------------------------------ helpers
+    def _noise(self, *shape: int) -> torch.Tensor:
+        return torch.randn(*shape, self.dz, generator=self.gen, dtype=self.dtype)
+
+    def _check(self, p: SamplerParams) -> SamplerParams:
+        if p.sampler not in ("tg", "cfg"):
+            raise ValueError(f"sampler must be 'tg' or 'cfg', got {p.sampler!r}")
+        if not 1 <= p.window < self.max_tokens:
+            raise ValueError(f"window must be in [1, {self.max_tokens - 1}], got {p.window}")
+        if p.substeps < 1 or p.l_hist < 1 or p.l_ctx < 0:
+            raise ValueError(f"invalid sampler parameters: {p}")
+        return p
+
+    @property
+    def latency_frames(self) -> int:
+        """Frames between the newest audio a token hears and the tick that emits it."""
+        return self.params.window
+
+    def set_params(self, params: SamplerParams) -> None:
+        """Swap live parameters. A new window length re-levels the current window through the
+        model's clean estimate, so the stream continues without a jump."""
+        params = self._check(params)
+        old = self.params
+        self.params = params
+        if params.window != old.window:
+            self._relevel(params.window)
+
+    # ------------------------------------------------------------------ core step
+    def _velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, n_hist: int) -> torch.Tensor:
+        """Guided velocity for the whole buffer; both branches in one batched forward."""
+        p = self.params
+        B, N, _ = x.shape
+        if p.sampler == "tg":
+            # Positions relative to the current right boundary tau (the newest token).
+            t = torch.arange(N, dtype=self.dtype)
+            tau = float(N - 1)
+            k_trap = torch.maximum(trap_schedule(t, tau, p.window, p.l_ctx, p.l_hist), k[0]).expand(B, N)
+            hist = torch.zeros(N, dtype=torch.bool)
+            hist[:n_hist] = True
+            eps2 = self._noise(B, N)
+            kt = k_trap[..., None]
+            x_trap = torch.where(hist[None, :, None], (1 - kt) * x + kt * eps2, x)
+            xs = torch.cat([x, x_trap], 0)
+            ks = torch.cat([k, k_trap], 0)
+        else:
+            xs = torch.cat([x, x], 0)
+            ks = torch.cat([k, k], 0)
+        cs = torch.cat([c, c], 0)
+        null = torch.cat([torch.ones(B, dtype=torch.bool), torch.zeros(B, dtype=torch.bool)])
+        with torch.no_grad():
+            v = self.model.velocity(xs, ks, cs, null)
+        v_uncond, v_cond = v[:B], v[B:]
+        return v_uncond + p.guidance * (v_cond - v_uncond)
+
+    def step(self, c_new: torch.Tensor) -> torch.Tensor:
+        """Append the newest frame's music feature (B, Dc), denoise one step, emit (B, Dz)."""
+        p = self.params
+        B = self.batch
+        c_new = c_new.to(self.dtype).reshape(B, self.dc)
+        self.x = torch.cat([self.x, self._noise(B, 1)], 1)[:, -self.max_tokens:]
+        self.c = torch.cat([self.c, c_new[:, None]], 1)[:, -self.max_tokens:]
+        self.k = torch.cat([self.k, torch.ones(B, 1, dtype=self.dtype)], 1)[:, -self.max_tokens:]
+        N = self.x.shape[1]
+        l = min(p.window, N)
+        n_hist = N - l
+        dt = 1.0 / (p.window * p.substeps)
+        for _ in range(p.substeps):
+            v = self._velocity(self.x, self.k, self.c, n_hist)
+            k_next = (self.k[:, n_hist:] - dt).clamp_min(0.0)
+            step = (self.k[:, n_hist:] - k_next)[..., None]
+            self.x = torch.cat([self.x[:, :n_hist], self.x[:, n_hist:] - v[:, n_hist:] * step], 1)
+            self.k = torch.cat([self.k[:, :n_hist], k_next], 1)
+        # The oldest window token has reached k = 0 (exactly: its level was 1/l).
+        self.k[:, n_hist] = 0.0
+        out = self.x[:, n_hist]
+        if not torch.isfinite(self.x).all():
+            out = self._nan_reset(n_hist)
+        self.tau += 1
+        return out.clone()
+
+    # ------------------------------------------------------------------ recovery
+    def _nan_reset(self, n_hist: int) -> torch.Tensor:
+        """Rebuild the window from the last finite clean token (or rest) and go on."""
+        self.nan_resets += 1
+        ok = torch.isfinite(self.x[:, :n_hist]).all(-1)  # (B, n_hist)
+        last = self._rest.clone()
+        for b in range(self.batch):
+            idx = torch.nonzero(ok[b]).flatten()
+            if len(idx):
+                last[b] = self.x[b, idx[-1]]
+            self.x[b, :n_hist][~ok[b]] = last[b]
+        levels = self.k[:, n_hist:]
+        eps = self._noise(self.batch, levels.shape[1])
+        self.x[:, n_hist:] = (1 - levels)[..., None] * last[:, None] + levels[..., None] * eps
+        self.x[:, n_hist] = last
+        return self.x[:, n_hist]
+
+    def _relevel(self, new_window: int) -> None:
+        """Move the buffer's noise levels to the monotonic schedule of a new window length,
+        through the model's clean estimate x0 and noise estimate (a DDIM-like jump)."""
+        N = self.x.shape[1]
+        t = torch.arange(N, dtype=self.dtype)
+        # After relevel, the next append shifts levels by one: target the schedule that has
+        # the newest (not yet appended) token at k = 1.
+        target = mono_schedule(t, float(N), new_window).expand(self.batch, N).contiguous()
+        if torch.allclose(target, self.k):
+            return
+        with torch.no_grad():
+            v = self.model.velocity(self.x, self.k, self.c, torch.zeros(self.batch, dtype=torch.bool))
+        k = self.k[..., None]
+        # x = (1-k) x0 + k eps and v = eps - x0  =>  x0 = x - k v, eps = x + (1-k) v
+        x0 = self.x - k * v
+        eps = self.x + (1 - k) * v
+        kn = target[..., None]
+        moved = (target != self.k)[..., None]
+        self.x = torch.where(moved, (1 - kn) * x0 + kn * eps, self.x)
+        self.k = target
