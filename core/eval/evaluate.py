@@ -1,0 +1,250 @@
+"""``evaluate_dirs``: the numbers ``discoforcing eval`` prints, from folders of motion clips.
+
+Clips: ``*.npz`` motion files (``core.motion.io.load_motion`` → ``joints``, 22 joints) or ``*.npy``
+joint positions ``(T, J, 3)``, J = 22 or 24, y up, metres, 30 fps. A folder is read flat, in
+sorted order; a stem present both as ``.npz`` and ``.npy`` is an error.
+
+Music beats for BAS, per PRED clip stem: from ``music_dir`` — ``<stem>.npy`` (beat frame indices at
+30 fps) or an audio file ``<stem>.{wav,flac,ogg,mp3}`` (librosa beat tracking at 30 fps, see
+``music_beats_from_audio``); without ``music_dir``, the ``.npz``'s own ``beats``.
+
+Policies (never a silent NaN; a problem either raises or is named in ``warnings``):
+
+- an empty folder, an unreadable clip, a ``.npy`` of the wrong shape, a clip with NaN/inf or with
+  fewer than 3 frames: ``ValueError`` / ``FileNotFoundError`` naming the file;
+- clips of different lengths: allowed (features are per clip, as in Bailando), reported in
+  ``warnings`` for pred and for GT;
+- fewer than two clips on a side: the FID and diversity values that need them are ``None``, with
+  a warning (FID needs ≥2 on both sides; ``div_k``/``div_g`` ≥2 pred; ``div_*_gt`` ≥2 GT);
+- a clip without music beats, or with no motion beat (no strict minimum of its speed curve),
+  or whose beats all fall outside it: left out of BAS, named in ``warnings``; ``bas`` is ``None``
+  when no clip is left;
+- FSR (Lodge): per foot, the mean over clips of the clip ratio, then the mean of the two feet;
+  a foot without any contact frame in a clip is left out of that foot's mean (warning); ``None``
+  if a foot never touches the ground in any clip;
+- PFC (EDGE): mean over pred clips ×10000; a clip whose root never accelerates scores 0 (warning).
+
+``n_pred_frames`` / ``n_gt_frames`` are total frames over the clips as read (before the protocol's
+cut to 1200 / 1024 frames for the features). BAS, FSR and PFC use the whole clips (as the
+reference scripts do) and the pred clips only.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from core.eval import metrics as M
+
+AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".mp3")
+MOTION_SUFFIXES = (".npz", ".npy")
+
+
+def load_joints(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(joints (T, J, 3) float64, beats or None)`` of one clip file; ValueError when bad."""
+    path = Path(path)
+    if path.suffix == ".npz":
+        from core.motion.io import load_motion
+
+        m = load_motion(path)
+        joints = np.asarray(m.joints, dtype=np.float64)
+        beats = None if m.beats is None else np.asarray(m.beats).reshape(-1).astype(np.int64)
+    elif path.suffix == ".npy":
+        try:
+            joints = np.load(path, allow_pickle=False)
+        except Exception as e:
+            raise ValueError(f"{path}: not a readable .npy ({e})") from e
+        if joints.ndim != 3 or joints.shape[2] != 3 or joints.shape[1] not in (22, 24):
+            raise ValueError(f"{path}: joint positions must have shape (T, 22|24, 3), got {joints.shape}")
+        if not np.issubdtype(joints.dtype, np.number):
+            raise ValueError(f"{path}: joint positions must be numeric, got dtype {joints.dtype}")
+        joints = joints.astype(np.float64)
+        beats = None
+    else:
+        raise ValueError(f"{path}: expected a .npz motion file or a .npy of joint positions")
+    if joints.shape[0] < 3:
+        raise ValueError(f"{path}: a clip needs at least 3 frames, got {joints.shape[0]}")
+    if not np.all(np.isfinite(joints)):
+        raise ValueError(f"{path}: joint positions contain NaN or inf")
+    return joints, beats
+
+
+def list_clips(folder: str | Path, what: str) -> list[Path]:
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{what} folder {folder} does not exist")
+    files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix in MOTION_SUFFIXES)
+    if not files:
+        raise ValueError(f"{what} folder {folder} holds no .npz or .npy clips")
+    stems = [p.stem for p in files]
+    dup = sorted({s for s in stems if stems.count(s) > 1})
+    if dup:
+        raise ValueError(f"{what} folder {folder}: clips {dup} exist both as .npz and .npy; keep one")
+    return files
+
+
+def music_beats_from_audio(path: str | Path, fps: int = 30, edge_tempo_quirk: bool = True) -> np.ndarray:
+    """Music beat frame indices at ``fps`` by librosa, as EDGE / Lodge ``get_music_beat_fromwav``:
+    audio at sr = fps·512 (15360 Hz for 30 fps), hop 512, onset strength envelope, then
+    ``beat_track(onset_envelope, start_bpm, tightness=100)``.
+
+    QUIRK (``edge_tempo_quirk``): the reference estimates ``start_bpm`` with
+    ``librosa.beat.tempo(y=data)`` without passing sr, i.e. as if the 15360 Hz audio were at
+    22050 Hz, which inflates the prior tempo by 22050/15360; kept by default.
+    """
+    import librosa
+
+    hop = 512
+    sr = fps * hop
+    y, _ = librosa.load(str(path), sr=sr, mono=True)
+    if y.size == 0:
+        raise ValueError(f"{path}: empty audio")
+    env = librosa.onset.onset_strength(y=y, sr=sr, hop_length=hop)
+    tempo_fn = getattr(librosa.feature, "tempo", None) or librosa.beat.tempo
+    start_bpm = float(np.atleast_1d(tempo_fn(y=y, sr=22050 if edge_tempo_quirk else sr))[0])
+    _, beats = librosa.beat.beat_track(onset_envelope=env, sr=sr, hop_length=hop, start_bpm=start_bpm, tightness=100)
+    return np.asarray(beats, dtype=np.int64).reshape(-1)
+
+
+def _music_beats_for(stem: str, music_dir: Path) -> np.ndarray | None:
+    npy = music_dir / f"{stem}.npy"
+    if npy.is_file():
+        b = np.load(npy, allow_pickle=False)
+        if b.ndim != 1 or not np.issubdtype(b.dtype, np.number):
+            raise ValueError(f"{npy}: music beats must be a 1-D array of frame indices, got shape {b.shape}, dtype {b.dtype}")
+        if not np.all(np.isfinite(b)):
+            raise ValueError(f"{npy}: music beats contain NaN or inf")
+        return np.asarray(np.round(b), dtype=np.int64)
+    for suf in AUDIO_SUFFIXES:
+        f = music_dir / f"{stem}{suf}"
+        if f.is_file():
+            return music_beats_from_audio(f)
+    return None
+
+
+def _length_warning(what: str, lengths: list[int]) -> str | None:
+    if len(set(lengths)) <= 1:
+        return None
+    return (f"{what} clips have different lengths ({min(lengths)}..{max(lengths)} frames); features are "
+            f"per clip (Bailando), so this is allowed, but clips of unequal duration are compared")
+
+
+def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Path | None = None,
+                  protocol: str = "bailando") -> dict[str, Any]:
+    """All metrics for the clips in ``pred_dir`` against those in ``gt_dir`` (see module doc).
+
+    Keys: ``fid_k``, ``fid_g``, ``div_k``, ``div_g``, ``div_k_gt``, ``div_g_gt``, ``bas``, ``fsr``,
+    ``pfc`` (float or None), ``n_pred_clips``, ``n_gt_clips``, ``n_pred_frames``, ``n_gt_frames``
+    and ``warnings`` (list of str).
+    """
+    proto = M.get_protocol(protocol)
+    pred_files = list_clips(pred_dir, "pred")
+    gt_files = list_clips(gt_dir, "gt")
+    music = None
+    if music_dir is not None:
+        music = Path(music_dir)
+        if not music.is_dir():
+            raise FileNotFoundError(f"music folder {music} does not exist")
+    warns: list[str] = []
+
+    pred = [load_joints(f) for f in pred_files]
+    gt = [load_joints(f) for f in gt_files]
+    pred_j = [j for j, _ in pred]
+    gt_j = [j for j, _ in gt]
+    for what, js in (("pred", pred_j), ("gt", gt_j)):
+        w = _length_warning(what, [len(j) for j in js])
+        if w:
+            warns.append(w)
+
+    # --- kinetic / geometric features, FID, diversity
+    nj = M.common_joint_count(pred_j + gt_j, proto)
+    if proto.joints is None and nj == 22 and any(j.shape[1] == 24 for j in pred_j + gt_j):
+        warns.append("some clips have 22 joints and some 24: all were evaluated on the first 22 (66-D kinetic features)")
+    feats_p = [M.clip_features(j, proto, nj) for j in pred_j]
+    feats_g = [M.clip_features(j, proto, nj) for j in gt_j]
+    pk = np.stack([k for k, _ in feats_p]); pm = np.stack([m for _, m in feats_p])
+    gk = np.stack([k for k, _ in feats_g]); gm = np.stack([m for _, m in feats_g])
+    gk_n, pk_n = M.normalize_by_gt(gk, pk)
+    gm_n, pm_n = M.normalize_by_gt(gm, pm)
+    out: dict[str, Any] = {k: None for k in ("fid_k", "fid_g", "div_k", "div_g", "div_k_gt", "div_g_gt")}
+    if len(pred_j) >= 2 and len(gt_j) >= 2:
+        out["fid_k"] = M.frechet_distance(pk_n, gk_n)
+        out["fid_g"] = M.frechet_distance(pm_n, gm_n)
+    else:
+        warns.append(f"FID needs at least two clips on each side (pred {len(pred_j)}, gt {len(gt_j)}): fid_k, fid_g are null")
+    if len(pred_j) >= 2:
+        out["div_k"] = M.average_pairwise_distance(pk_n)
+        out["div_g"] = M.average_pairwise_distance(pm_n)
+    else:
+        warns.append(f"diversity needs at least two pred clips (got {len(pred_j)}): div_k, div_g are null")
+    if len(gt_j) >= 2:
+        out["div_k_gt"] = M.average_pairwise_distance(gk_n)
+        out["div_g_gt"] = M.average_pairwise_distance(gm_n)
+    else:
+        warns.append(f"diversity needs at least two gt clips (got {len(gt_j)}): div_k_gt, div_g_gt are null")
+    # GT columns with zero spread (e.g. a feature no GT clip ever triggers) make z-scores blow up
+    # for pred (x − mean) / 1e-10: the reference does the same; say so when it matters.
+    for name, g, p_ in (("kinetic", gk, pk), ("geometric", gm, pm)):
+        flat = np.where(g.std(axis=0) == 0)[0]
+        bad = [int(i) for i in flat if np.any(p_[:, i] != g[0, i])]
+        if bad:
+            warns.append(f"{name} feature columns {bad} are constant over GT but not over pred: their z-scores "
+                         f"(divided by 1e-10, as the reference) dominate fid/div")
+
+    # --- BAS
+    scores = []
+    for f, (joints, own_beats) in zip(pred_files, pred):
+        if music is not None:
+            beats = _music_beats_for(f.stem, music)
+            if beats is None:
+                warns.append(f"BAS: no music beats for {f.name} in {music} (<stem>.npy or audio); clip left out")
+                continue
+        else:
+            beats = own_beats
+            if beats is None:
+                warns.append(f"BAS: {f.name} carries no 'beats' and no --music folder was given; clip left out")
+                continue
+        try:
+            scores.append(M.clip_bas(joints, beats, proto))
+        except ValueError as e:
+            warns.append(f"BAS: {f.name}: {e}; clip left out")
+    out["bas"] = float(np.mean(scores)) if scores else None
+    if not scores:
+        warns.append("BAS: no clip could be scored: bas is null")
+
+    # --- FSR (Lodge) and PFC (EDGE)
+    left, right = [], []
+    for f, joints in zip(pred_files, pred_j):
+        lr, rr = M.foot_skating_ratio(joints)
+        for side, r, acc in (("left", lr, left), ("right", rr, right)):
+            if r is None:
+                warns.append(f"FSR: the {side} foot of {f.name} never touches the ground; left out of the {side} mean")
+            else:
+                acc.append(r)
+    out["fsr"] = float((np.mean(left) + np.mean(right)) / 2) if left and right else None
+    if out["fsr"] is None:
+        warns.append("FSR: a foot never touches the ground in any clip: fsr is null")
+    pfcs = []
+    for f, joints in zip(pred_files, pred_j):
+        if not np.any(_root_accel_norm(joints) > 0):
+            warns.append(f"PFC: the root of {f.name} never accelerates (0/0 in EDGE); scored 0")
+        pfcs.append(M.physical_foot_contact(joints))
+    out["pfc"] = float(np.mean(pfcs) * M.PFC_SCALE)
+
+    out.update(
+        n_pred_clips=len(pred_j), n_gt_clips=len(gt_j),
+        n_pred_frames=int(sum(len(j) for j in pred_j)), n_gt_frames=int(sum(len(j) for j in gt_j)),
+        warnings=warns,
+    )
+    for k, v in out.items():  # the promise: no NaN leaves this function
+        if isinstance(v, float) and not np.isfinite(v):
+            raise RuntimeError(f"internal error: {k} is {v}")
+    return out
+
+
+def _root_accel_norm(joints: np.ndarray) -> np.ndarray:
+    r = joints[:, 0]
+    a = r[2:] - 2 * r[1:-1] + r[:-2]
+    a[:, 1] = np.maximum(a[:, 1], 0.0)
+    return np.linalg.norm(a, axis=-1)

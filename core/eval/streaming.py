@@ -1,0 +1,144 @@
+"""Measurements of the live engine's behaviour from its recorded joints (y up, metres, 30 fps):
+how fast it stops after a mute and restarts after a resume, how many beats it takes to follow a
+tempo switch, and whether a long session drifts.
+
+These are this project's own measurements (no reference implementation); motion beats follow
+Bailando's definition (``core.eval.metrics.motion_beats``) so that they agree with BAS.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from core.eval.metrics import L_ANKLE, L_TOE, R_ANKLE, R_TOE, motion_beats
+
+FPS = 30
+
+
+def _joints(joints: np.ndarray) -> np.ndarray:
+    p = np.asarray(joints, dtype=np.float64)
+    if p.ndim != 3 or p.shape[2] != 3 or p.shape[1] < 22 or p.shape[0] < 2:
+        raise ValueError(f"joints must be (T>=2, J>=22, 3), got {p.shape}")
+    return p
+
+
+def mean_joint_speed(joints: np.ndarray, fps: int = FPS) -> np.ndarray:
+    """(T,) mean over joints of |p[t] − p[t−1]| · fps, in m/s (backward difference; frame 0
+    repeats frame 1's value so the curve has one value per frame)."""
+    p = _joints(joints)
+    s = np.linalg.norm(p[1:] - p[:-1], axis=-1).mean(axis=1) * fps
+    return np.concatenate([s[:1], s])
+
+
+def reaction_time(speed: np.ndarray, event_frame: int, kind: str = "stop", level: float | None = None,
+                  thresh: float | None = None, fps: int = FPS, hold_s: float = 0.25) -> int | None:
+    """Frames from ``event_frame`` until the motion has reacted, or None if it never does.
+
+    kind="stop" (after a mute): the first frame f ≥ event from which ``speed`` stays below
+    ``thresh · level`` for ``hold_s`` seconds (default thresh 0.1). kind="start" (after a
+    resume): the first such frame from which it stays above ``thresh · level`` (default 0.5).
+    ``level`` is the dancing level; by default the median speed over the 2 s before the event
+    for "stop", and over the whole rest of the clip after the event for "start". The hold keeps
+    a single slow instant of dancing (every motion beat is a speed minimum) from counting.
+    """
+    s = np.asarray(speed, dtype=np.float64).reshape(-1)
+    e = int(event_frame)
+    if not 0 <= e < len(s):
+        raise ValueError(f"event_frame {e} is outside the curve's {len(s)} frames")
+    if kind not in ("stop", "start"):
+        raise ValueError(f"kind must be 'stop' or 'start', got {kind!r}")
+    if thresh is None:
+        thresh = 0.1 if kind == "stop" else 0.5
+    if level is None:
+        ref = s[max(0, e - 2 * fps):e] if kind == "stop" else s[e:]
+        if ref.size == 0:
+            raise ValueError("no frames to take the dancing level from; pass level=")
+        level = float(np.median(ref))
+    if not level > 0:
+        raise ValueError(f"the dancing level must be > 0, got {level}")
+    limit = thresh * level
+    ok = s[e:] < limit if kind == "stop" else s[e:] > limit
+    hold = max(1, int(round(hold_s * fps)))
+    run = 0
+    for i, v in enumerate(ok):
+        run = run + 1 if v else 0
+        if run >= hold:
+            return i - hold + 1
+    return None
+
+
+def beat_realign(joints: np.ndarray, new_beats: np.ndarray, event_frame: int, tol: int = 3,
+                 run: int = 2) -> int | None:
+    """After a tempo switch at ``event_frame``: the number of music beats (of ``new_beats``, frame
+    indices, those ≥ event_frame) that pass before motion beats align again, i.e. the index of
+    the first beat that starts ``run`` consecutive beats each within ±``tol`` frames of a motion
+    beat. 0 = aligned from the first beat; None = never (or too few beats after the event)."""
+    beats = np.sort(np.asarray(new_beats, dtype=np.int64).reshape(-1))
+    beats = beats[beats >= int(event_frame)]
+    mb, _ = motion_beats(_joints(joints))
+    if beats.size < run or mb.size == 0:
+        return None
+    aligned = np.min(np.abs(beats[:, None] - mb[None, :]), axis=1) <= tol
+    for k in range(len(beats) - run + 1):
+        if aligned[k:k + run].all():
+            return int(k)
+    return None
+
+
+def foot_skating(joints: np.ndarray, fps: int = FPS, toe_height: float = 0.05, ankle_height: float = 0.08,
+                 slide_speed: float = 0.3) -> float | None:
+    """Share of foot-contact frames in which the foot slides, both feet pooled. A foot is in
+    contact when its toe is at most ``toe_height`` and its ankle at most ``ankle_height`` above
+    the floor y = 0 (not re-grounded, unlike Lodge's FSR); it slides when the horizontal speed
+    (norm of x, z; forward difference) of its toe or ankle exceeds ``slide_speed`` m/s (0.3 m/s =
+    Lodge's 0.01 m per frame at 30 fps). None when no foot ever touches the floor."""
+    p = _joints(joints)
+    v = np.zeros((len(p), 4))
+    idx = [L_ANKLE, L_TOE, R_ANKLE, R_TOE]
+    v[:-1] = np.linalg.norm(p[1:, idx][..., [0, 2]] - p[:-1, idx][..., [0, 2]], axis=-1) * fps
+    n_contact = n_slide = 0
+    for ankle, toe, cols in ((L_ANKLE, L_TOE, [0, 1]), (R_ANKLE, R_TOE, [2, 3])):
+        contact = (p[:, toe, 1] <= toe_height) & (p[:, ankle, 1] <= ankle_height)
+        n_contact += int(contact.sum())
+        n_slide += int((contact & np.any(v[:, cols] > slide_speed, axis=1)).sum())
+    return None if n_contact == 0 else n_slide / n_contact
+
+
+DEFAULT_LIMITS = {
+    "root_height": (0.4, 1.4),  # m: pelvis between a deep squat and a jump
+    "max_speed": 6.0,  # m/s, mean joint speed
+    "min_joint_height": -0.05,  # m: nothing sinks more than 5 cm into the floor
+    "max_root_radius": 3.0,  # m from the first frame's root, horizontally
+}
+
+
+def drift_blocks(joints: np.ndarray, block_s: float = 300.0, fps: int = FPS,
+                 limits: dict | None = None) -> list[dict]:
+    """Per consecutive block of ``block_s`` seconds (the last one may be shorter): start_s, end_s,
+    root_height_mean/std, speed_mean/p95 (m/s, mean joint speed), foot_skating (share, or None),
+    min_joint_height, root_radius_max (horizontal distance of the root from where the session
+    started) and pct_within_limits: the % of frames where root height, speed, lowest joint and
+    root radius are all within ``limits`` (``DEFAULT_LIMITS`` for missing keys)."""
+    p = _joints(joints)
+    lim = dict(DEFAULT_LIMITS, **(limits or {}))
+    speed = mean_joint_speed(p, fps)
+    root_y = p[:, 0, 1]
+    lowest = p[:, :, 1].min(axis=1)
+    radius = np.linalg.norm(p[:, 0, [0, 2]] - p[0, 0, [0, 2]], axis=-1)
+    lo, hi = lim["root_height"]
+    within = ((root_y >= lo) & (root_y <= hi) & (speed <= lim["max_speed"])
+              & (lowest >= lim["min_joint_height"]) & (radius <= lim["max_root_radius"]))
+    n = max(1, int(round(block_s * fps)))
+    out = []
+    for a in range(0, len(p), n):
+        b = min(len(p), a + n)
+        sl = slice(a, b)
+        out.append({
+            "start_s": a / fps, "end_s": b / fps,
+            "root_height_mean": float(root_y[sl].mean()), "root_height_std": float(root_y[sl].std()),
+            "speed_mean": float(speed[sl].mean()), "speed_p95": float(np.percentile(speed[sl], 95)),
+            "foot_skating": foot_skating(p[sl], fps) if b - a >= 2 else None,
+            "min_joint_height": float(lowest[sl].min()),
+            "root_radius_max": float(radius[sl].max()),
+            "pct_within_limits": float(100.0 * within[sl].mean()),
+        })
+    return out
