@@ -27,6 +27,13 @@ def make(model, **kw):
     return StreamingSampler(model, DZ, DC, N, params, seed=3)
 
 
+def one(s, c):
+    """One step in steady state emits exactly one token."""
+    out = s.step(c)
+    assert len(out) == 1
+    return out[0][1]
+
+
 def music(T, seed=0):
     return torch.randn(T, 1, DC, generator=torch.Generator().manual_seed(seed))
 
@@ -34,7 +41,7 @@ def music(T, seed=0):
 def test_window_levels_follow_the_monotonic_schedule(model):
     s = make(model)
     for t in range(40):
-        s.step(music(1)[0])
+        one(s, music(1)[0])
         l = s.params.window
         assert s.x.shape[1] <= N, "the buffer is bounded"
         k = s.k[0, -l:]
@@ -47,11 +54,11 @@ def test_window_levels_follow_the_monotonic_schedule(model):
 def test_same_seed_same_stream_and_seed_matters(model):
     c = music(30)
     s1, s2 = make(model), make(model)
-    out1 = torch.stack([s1.step(x) for x in c])
-    out2 = torch.stack([s2.step(x) for x in c])
+    out1 = torch.stack([one(s1, x) for x in c])
+    out2 = torch.stack([one(s2, x) for x in c])
     assert torch.equal(out1, out2)
     s3 = StreamingSampler(model, DZ, DC, N, s1.params, seed=4)
-    out3 = torch.stack([s3.step(x) for x in c])
+    out3 = torch.stack([one(s3, x) for x in c])
     assert not torch.equal(out1, out3)
 
 
@@ -60,8 +67,8 @@ def test_emitted_tokens_do_not_depend_on_later_music(model):
     tau = 25
     c2[:tau] = c1[:tau]
     s1, s2 = make(model), make(model)
-    o1 = torch.stack([s1.step(x) for x in c1])
-    o2 = torch.stack([s2.step(x) for x in c2])
+    o1 = torch.stack([one(s1, x) for x in c1])
+    o2 = torch.stack([one(s2, x) for x in c2])
     assert torch.equal(o1[:tau], o2[:tau]), "tokens emitted up to tau heard only music up to tau"
     assert not torch.equal(o1[tau:], o2[tau:]), "later music does change later tokens"
 
@@ -70,29 +77,38 @@ def test_zero_guidance_ignores_the_music(model):
     c1, c2 = music(20, 0), music(20, 1)
     for sampler in ("tg", "cfg"):
         s1, s2 = make(model, guidance=0.0, sampler=sampler), make(model, guidance=0.0, sampler=sampler)
-        o1 = torch.stack([s1.step(x) for x in c1])
-        o2 = torch.stack([s2.step(x) for x in c2])
+        o1 = torch.stack([one(s1, x) for x in c1])
+        o2 = torch.stack([one(s2, x) for x in c2])
         assert torch.allclose(o1, o2), "w = 0 keeps only the unconditional (history) branch"
 
 
 def test_temporal_guidance_differs_from_cfg(model):
     c = music(20)
     a, b = make(model, sampler="tg"), make(model, sampler="cfg")
-    oa = torch.stack([a.step(x) for x in c])
-    ob = torch.stack([b.step(x) for x in c])
+    oa = torch.stack([one(a, x) for x in c])
+    ob = torch.stack([one(b, x) for x in c])
     assert not torch.allclose(oa, ob)
 
 
-def test_window_change_relevels_without_a_jump(model):
+def test_window_change_keeps_one_token_per_music_frame(model):
     c = music(60)
     s = make(model)
-    outs = [s.step(x) for x in c[:30]]
-    s.set_params(dataclasses.replace(s.params, window=3))
-    outs += [s.step(x) for x in c[30:45]]
-    s.set_params(dataclasses.replace(s.params, window=9))
-    outs += [s.step(x) for x in c[45:]]
-    o = torch.stack(outs)[:, 0]
-    assert torch.isfinite(o).all()
+    emitted = []
+    per_step = []
+    for i, x in enumerate(c):
+        if i == 30:
+            s.set_params(dataclasses.replace(s.params, window=3))
+        if i == 45:
+            s.set_params(dataclasses.replace(s.params, window=9))
+        out = s.step(x)
+        per_step.append(len(out))
+        emitted += out
+    idx = [i for i, _ in emitted]
+    # Every music frame is emitted exactly once, in order, whatever the window did.
+    assert idx == list(range(idx[0], idx[0] + len(idx)))
+    assert per_step[30] == 1 + 6 - 3, "a shorter window emits the tokens it made clean at once"
+    assert per_step[45:51] == [0] * 6, "a longer window stalls while latency grows"
+    assert torch.isfinite(torch.stack([z for _, z in emitted])).all()
     l = s.params.window
     assert torch.allclose(s.k[0, -l:], torch.arange(l, dtype=torch.float32) / l, atol=1e-6)
     assert s.latency_frames == 9
@@ -101,7 +117,7 @@ def test_window_change_relevels_without_a_jump(model):
 def test_substeps_keep_levels(model):
     s = make(model, substeps=3)
     for x in music(20):
-        s.step(x)
+        one(s, x)
     l = s.params.window
     assert torch.allclose(s.k[0, -l:], torch.arange(l, dtype=torch.float32) / l, atol=1e-5)
 
@@ -110,7 +126,7 @@ def test_nan_in_the_model_rebuilds_the_window_and_goes_on(model):
     s = make(model)
     c = music(30)
     for x in c[:10]:
-        s.step(x)
+        one(s, x)
     real = model.velocity
 
     def broken(*a, **k):
@@ -118,12 +134,12 @@ def test_nan_in_the_model_rebuilds_the_window_and_goes_on(model):
 
     model.velocity = broken
     try:
-        out = s.step(c[10])
+        out = one(s, c[10])
     finally:
         del model.velocity
     assert s.nan_resets == 1 and torch.isfinite(out).all()
     for x in c[11:]:
-        assert torch.isfinite(s.step(x)).all()
+        assert torch.isfinite(one(s, x)).all()
 
 
 def test_bad_params_are_refused(model):
@@ -133,10 +149,10 @@ def test_bad_params_are_refused(model):
         make(model, window=N)
 
 
-def test_batched_streams_are_independent_of_batch_size(model):
+def test_batched_streams_step_together(model):
     c = music(15)
     single = make(model)
-    o1 = torch.stack([single.step(x) for x in c])
     batched = StreamingSampler(model, DZ, DC, N, single.params, batch=4, seed=3)
-    o4 = torch.stack([batched.step(x.expand(4, DC)) for x in c])
+    o4 = torch.stack([one(batched, x.expand(4, DC)) for x in c])
     assert o4.shape == (15, 4, DZ) and torch.isfinite(o4).all()
+    assert not torch.allclose(o4[:, 0], o4[:, 1]), "each stream draws its own noise"

@@ -77,6 +77,8 @@ class StreamingSampler:
         self.x = torch.cat([self.x, xw], 1)
         self.c = torch.cat([self.c, c0[:, None].repeat(1, l - 1, 1)], 1)
         self.k = torch.cat([self.k, levels[None].repeat(batch, 1)], 1)
+        self.newest = -1  # index of the newest token: music frame 0 is the first appended
+        self.next_emit = -(l - 1)  # the start-up history (rest) counts as already emitted
 
     # ------------------------------------------------------------------ helpers
     def _noise(self, *shape: int) -> torch.Tensor:
@@ -106,20 +108,18 @@ class StreamingSampler:
             self._relevel(params.window)
 
     # ------------------------------------------------------------------ core step
-    def _velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, n_hist: int) -> torch.Tensor:
+    def _velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
         """Guided velocity for the whole buffer; both branches in one batched forward."""
         p = self.params
         B, N, _ = x.shape
         if p.sampler == "tg":
-            # Positions relative to the current right boundary tau (the newest token).
+            # The trapezoid re-noises the clean history; the window keeps its own levels.
             t = torch.arange(N, dtype=self.dtype)
-            tau = float(N - 1)
-            k_trap = torch.maximum(trap_schedule(t, tau, p.window, p.l_ctx, p.l_hist), k[0]).expand(B, N)
-            hist = torch.zeros(N, dtype=torch.bool)
-            hist[:n_hist] = True
+            k_hist = trap_schedule(t, float(N - 1), p.window, p.l_ctx, p.l_hist).expand(B, N)
+            k_trap = torch.where(k > 0, k, k_hist)
             eps2 = self._noise(B, N)
             kt = k_trap[..., None]
-            x_trap = torch.where(hist[None, :, None], (1 - kt) * x + kt * eps2, x)
+            x_trap = torch.where((k == 0)[..., None], (1 - kt) * x + kt * eps2, x)
             xs = torch.cat([x, x_trap], 0)
             ks = torch.cat([k, k_trap], 0)
         else:
@@ -132,58 +132,79 @@ class StreamingSampler:
         v_uncond, v_cond = v[:B], v[B:]
         return v_uncond + p.guidance * (v_cond - v_uncond)
 
-    def step(self, c_new: torch.Tensor) -> torch.Tensor:
-        """Append the newest frame's music feature (B, Dc), denoise one step, emit (B, Dz)."""
+    def step(self, c_new: torch.Tensor) -> list[tuple[int, torch.Tensor]]:
+        """Append the newest frame's music feature (B, Dc), take one solver step of 1/l over
+        the window, and return the tokens that reached k = 0 as ``[(index, (B, Dz))]``.
+
+        In steady state exactly one token (index = newest - l + 1) is emitted per step.
+        Right after the window grows, a few steps emit nothing (latency rises); right after
+        it shrinks, one step emits several (latency falls)."""
         p = self.params
         B = self.batch
         c_new = c_new.to(self.dtype).reshape(B, self.dc)
-        self.x = torch.cat([self.x, self._noise(B, 1)], 1)[:, -self.max_tokens:]
-        self.c = torch.cat([self.c, c_new[:, None]], 1)[:, -self.max_tokens:]
-        self.k = torch.cat([self.k, torch.ones(B, 1, dtype=self.dtype)], 1)[:, -self.max_tokens:]
-        N = self.x.shape[1]
-        l = min(p.window, N)
-        n_hist = N - l
+        self._append(self._noise(B, 1), c_new[:, None], torch.ones(B, 1, dtype=self.dtype))
         dt = 1.0 / (p.window * p.substeps)
         for _ in range(p.substeps):
-            v = self._velocity(self.x, self.k, self.c, n_hist)
-            k_next = (self.k[:, n_hist:] - dt).clamp_min(0.0)
-            step = (self.k[:, n_hist:] - k_next)[..., None]
-            self.x = torch.cat([self.x[:, :n_hist], self.x[:, n_hist:] - v[:, n_hist:] * step], 1)
-            self.k = torch.cat([self.k[:, :n_hist], k_next], 1)
-        # The oldest window token has reached k = 0 (exactly: its level was 1/l).
-        self.k[:, n_hist] = 0.0
-        out = self.x[:, n_hist]
+            v = self._velocity(self.x, self.k, self.c)
+            k_next = (self.k - dt).clamp_min(0.0)
+            k_next = torch.where(k_next < 1e-5, torch.zeros_like(k_next), k_next)
+            self.x = self.x - v * (self.k - k_next)[..., None]
+            self.k = k_next
         if not torch.isfinite(self.x).all():
-            out = self._nan_reset(n_hist)
+            self._nan_reset()
         self.tau += 1
-        return out.clone()
+        return self._collect()
+
+    def _append(self, x: torch.Tensor, c: torch.Tensor, k: torch.Tensor) -> None:
+        self.x = torch.cat([self.x, x], 1)
+        self.c = torch.cat([self.c, c], 1)
+        self.k = torch.cat([self.k, k], 1)
+        self.newest += x.shape[1]
+        drop = self.x.shape[1] - self.max_tokens
+        if drop > 0:
+            self.x, self.c, self.k = self.x[:, drop:], self.c[:, drop:], self.k[:, drop:]
+
+    def _collect(self) -> list[tuple[int, torch.Tensor]]:
+        """Clean tokens not yet emitted, oldest first."""
+        N = self.x.shape[1]
+        first = self.newest - N + 1  # index of buffer position 0
+        out = []
+        clean = (self.k == 0).all(0)
+        for pos in range(max(0, self.next_emit - first), N):
+            if not clean[pos]:
+                break
+            out.append((first + pos, self.x[:, pos].clone()))
+        self.next_emit += len(out)
+        return out
 
     # ------------------------------------------------------------------ recovery
-    def _nan_reset(self, n_hist: int) -> torch.Tensor:
-        """Rebuild the window from the last finite clean token (or rest) and go on."""
+    def _nan_reset(self) -> None:
+        """Rebuild non-finite tokens from the last finite clean token (or rest) and go on."""
         self.nan_resets += 1
-        ok = torch.isfinite(self.x[:, :n_hist]).all(-1)  # (B, n_hist)
-        last = self._rest.clone()
+        clean = self.k == 0
+        finite = torch.isfinite(self.x).all(-1)
         for b in range(self.batch):
-            idx = torch.nonzero(ok[b]).flatten()
-            if len(idx):
-                last[b] = self.x[b, idx[-1]]
-            self.x[b, :n_hist][~ok[b]] = last[b]
-        levels = self.k[:, n_hist:]
-        eps = self._noise(self.batch, levels.shape[1])
-        self.x[:, n_hist:] = (1 - levels)[..., None] * last[:, None] + levels[..., None] * eps
-        self.x[:, n_hist] = last
-        return self.x[:, n_hist]
+            good = torch.nonzero(clean[b] & finite[b]).flatten()
+            last = self.x[b, good[-1]].clone() if len(good) else self._rest[b].clone()
+            bad_clean = clean[b] & ~finite[b]
+            self.x[b][bad_clean] = last
+            noisy = ~clean[b]
+            kk = self.k[b][noisy][:, None]
+            eps = self._noise(int(noisy.sum()))
+            self.x[b][noisy] = (1 - kk) * last + kk * eps
 
     def _relevel(self, new_window: int) -> None:
-        """Move the buffer's noise levels to the monotonic schedule of a new window length,
-        through the model's clean estimate x0 and noise estimate (a DDIM-like jump)."""
+        """Move the noisy tokens to the monotonic schedule of a new window length through the
+        model's clean and noise estimates (a DDIM-like jump). Clean tokens, emitted or not,
+        stay as they are: a longer window stalls emission for a few ticks, a shorter one
+        makes the oldest noisy tokens clean at once."""
         N = self.x.shape[1]
         t = torch.arange(N, dtype=self.dtype)
-        # After relevel, the next append shifts levels by one: target the schedule that has
-        # the newest (not yet appended) token at k = 1.
-        target = mono_schedule(t, float(N), new_window).expand(self.batch, N).contiguous()
-        if torch.allclose(target, self.k):
+        # Before the next append: the newest existing token sits one below k = 1.
+        target = mono_schedule(t, float(N), new_window).expand(self.batch, N)
+        noisy = self.k > 0
+        target = torch.where(noisy, target, torch.zeros_like(target))
+        if torch.equal(target, self.k):
             return
         with torch.no_grad():
             v = self.model.velocity(self.x, self.k, self.c, torch.zeros(self.batch, dtype=torch.bool))
@@ -192,6 +213,5 @@ class StreamingSampler:
         x0 = self.x - k * v
         eps = self.x + (1 - k) * v
         kn = target[..., None]
-        moved = (target != self.k)[..., None]
-        self.x = torch.where(moved, (1 - kn) * x0 + kn * eps, self.x)
-        self.k = target
+        self.x = torch.where(noisy[..., None], (1 - kn) * x0 + kn * eps, self.x)
+        self.k = target.contiguous()

@@ -1,0 +1,409 @@
+"""The real-time engine: one background thread that turns the audio playhead into frames.
+
+Each tick (one per 30 Hz music frame): read the hop of audio that ends at the playhead,
+encode it causally, take one sampler step, decode the emitted latent, run FK, publish a
+``Frame``. Live controls are an immutable ``Controls`` snapshot swapped atomically and read
+once per tick; no lock is held while the model runs. Offline runs (tests, ``generate``,
+``eval``, ``bench``) drive the same ``tick()`` from a virtual clock as fast as the CPU
+allows, so the real-time path and the tested path are one code path.
+"""
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+
+from core.audio import HOP, SR
+from core.motion.fk import forward_kinematics
+from core.motion.rep272 import StreamingDecoder272
+from core.motion.skeleton import REST_OFFSETS
+from core.sampling.fifo import SamplerParams, StreamingSampler
+
+FPS = 30
+
+
+@dataclass(frozen=True)
+class Controls:
+    """Live controls. Swapped whole; the engine reads one snapshot per tick."""
+
+    guidance: float = 2.0
+    l_ctx: int = 8
+    l_hist: int = 8
+    window: int = 10
+    steps: int = 1  # solver sub-steps per emitted token
+    sampler: str = "tg"
+    encoder: str = "vqpae"
+    seed: int = 0
+    muted: bool = False
+
+
+CONTROL_RANGES: dict[str, Any] = {
+    "guidance": (0.0, 6.0),
+    "l_ctx": (0, 24),
+    "l_hist": (1, 24),
+    "window": (2, 20),
+    "steps": (1, 4),
+    "sampler": ("tg", "cfg"),
+    "encoder": ("vqpae", "librosa"),
+    "seed": (0, 2**31 - 1),
+    "muted": (False, True),
+}
+
+
+def clamp_controls(current: Controls, changes: dict[str, Any], ranges: dict[str, Any] = CONTROL_RANGES) -> tuple[Controls, list[str]]:
+    """Apply ``changes`` to ``current``, clamping each value into its range. Returns the new
+    snapshot and one warning per value that was clamped or refused."""
+    warnings: list[str] = []
+    fields = {f.name: f for f in dataclasses.fields(Controls)}
+    out: dict[str, Any] = {}
+    for name, value in changes.items():
+        if name not in fields:
+            warnings.append(f"unknown control '{name}' ignored")
+            continue
+        rng = ranges[name]
+        typ = type(getattr(current, name))
+        if typ is bool:
+            out[name] = bool(value)
+        elif typ is str:
+            if value not in rng:
+                warnings.append(f"{name}={value!r} is not one of {list(rng)}; kept {getattr(current, name)!r}")
+                continue
+            out[name] = value
+        else:
+            try:
+                v = typ(value)
+                if isinstance(v, float) and not np.isfinite(v):
+                    raise ValueError
+            except (TypeError, ValueError):
+                warnings.append(f"{name}={value!r} is not a number; kept {getattr(current, name)!r}")
+                continue
+            lo, hi = rng
+            if v < lo or v > hi:
+                warnings.append(f"{name}={value} clamped to [{lo}, {hi}]")
+                v = typ(min(max(v, lo), hi))
+            out[name] = v
+    return dataclasses.replace(current, **out), warnings
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One emitted 30 Hz frame of the avatar."""
+
+    index: int  # music frame this pose belongs to (negative during the start-up window)
+    music_time_s: float
+    joints: np.ndarray  # (22, 3) FK of rotations/root/offsets (what the avatar shows)
+    rotations: np.ndarray  # (22, 3, 3) parent-relative, root global
+    root: np.ndarray  # (3,)
+    offsets: np.ndarray  # (22, 3)
+    features: np.ndarray  # (272,)
+    energy: float
+    beat_phase: float
+    tempo_bpm: float
+    tick_ms: float
+    timings: dict[str, float]
+    events: tuple = ()
+    joints_decoded: np.ndarray | None = None  # (22, 3) from the position channels
+
+
+class Engine:
+    """Streaming dance generator driven by an audio clock."""
+
+    def __init__(self, bundle, program=None, clock=None, controls: Controls | None = None,
+                 offsets: np.ndarray | None = None, music_checkpoint: str | Path | None = None) -> None:
+        from core.audio.clock import MonotonicClock
+        from core.audio.program import AudioProgram
+
+        self.bundle = bundle
+        self.program = program if program is not None else AudioProgram()
+        self.clock = clock if clock is not None else MonotonicClock()
+        self.offsets = np.asarray(REST_OFFSETS if offsets is None else offsets, dtype=np.float64)
+        self.music_checkpoint = music_checkpoint if music_checkpoint is not None else getattr(bundle, "music_checkpoint_dir", None)
+        avail = tuple(k for k in ("vqpae", "librosa") if k in bundle.denoisers)
+        if not avail:
+            raise ValueError("the checkpoint has no diffusion model (df_vqpae / df_librosa)")
+        self.control_ranges = dict(CONTROL_RANGES, encoder=avail)
+        den0 = bundle.denoisers[avail[0]]
+        self.max_tokens = int(den0.cfg.max_tokens)
+        self.control_ranges["window"] = (2, min(20, self.max_tokens - 4))
+        c = controls or Controls(encoder=avail[0])
+        self._controls, _ = clamp_controls(Controls(encoder=avail[0]), dataclasses.asdict(c), self.control_ranges)
+        self._applied: Controls | None = None
+        self._subscribers: list[Callable[[Frame], None]] = []
+        self._latest: Frame | None = None
+        self._lock = threading.Lock()
+        self.errors: list[str] = []
+        self.tau = 0  # ticks done = music frames consumed
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._pending_reset = False
+        self._encoders: dict[str, Any] = {}
+        self._build_stream(self._controls)
+
+    # ------------------------------------------------------------ construction
+    @classmethod
+    def from_checkpoint(cls, checkpoint_dir: str | Path | None = None, clock=None, program=None,
+                        controls: Controls | None = None, offsets: np.ndarray | None = None) -> "Engine":
+        from core.model.bundle import load_bundle
+
+        return cls(load_bundle(checkpoint_dir), program=program, clock=clock, controls=controls, offsets=offsets)
+
+    def _encoder(self, kind: str):
+        if kind not in self._encoders:
+            from core.audio.encoder import make_encoder
+
+            self._encoders[kind] = make_encoder(kind, self.music_checkpoint)
+        return self._encoders[kind]
+
+    def _rest_latent(self) -> torch.Tensor:
+        """The normalized latent of standing still in the rest pose (the stream's start)."""
+        b = self.bundle
+        from core.motion.rep272 import encode_272
+        from core.motion.skeleton import pelvis_height
+
+        T = 16
+        rot = np.tile(np.eye(3), (T, 22, 1, 1))
+        root = np.tile([0.0, pelvis_height(self.offsets), 0.0], (T, 1))
+        feats = encode_272(rot, root, self.offsets)
+        m = torch.from_numpy(b.normalizer.normalize(feats)).float()[None]
+        with torch.no_grad():
+            mu, _ = b.vae.encode(m)
+        z = (mu[0, -4:].mean(0) - torch.as_tensor(b.latent_mean)) / torch.as_tensor(b.latent_std)
+        return z.float()
+
+    def _build_stream(self, ctl: Controls) -> None:
+        """(Re)create the music stream and sampler; body continuity is kept by the caller."""
+        b = self.bundle
+        den = b.denoisers[ctl.encoder]
+        enc = self._encoder(ctl.encoder)
+        self.enc_stream = enc.stream()
+        silence = enc.encode_offline(np.zeros(HOP * 8, dtype=np.float32))[-1]
+        self.sampler = StreamingSampler(
+            den, latent_dim=int(den.cfg.latent_dim), music_dim=int(den.cfg.music_dim), max_tokens=self.max_tokens,
+            params=self._sampler_params(ctl), batch=1, seed=ctl.seed,
+            init_latent=self._rest_latent(), init_music=torch.from_numpy(np.asarray(silence, dtype=np.float32)),
+        )
+        self.vae_state = b.vae.init_decode_state(1)
+        self.decoder = StreamingDecoder272()
+        self._applied = ctl
+
+    @staticmethod
+    def _sampler_params(ctl: Controls) -> SamplerParams:
+        return SamplerParams(window=ctl.window, guidance=ctl.guidance, l_ctx=ctl.l_ctx, l_hist=ctl.l_hist,
+                             substeps=ctl.steps, sampler=ctl.sampler)
+
+    # ------------------------------------------------------------ controls
+    @property
+    def controls(self) -> Controls:
+        return self._controls
+
+    def set_controls(self, **changes: Any) -> tuple[Controls, list[str]]:
+        """Clamp and swap in new controls; they take effect at the next tick."""
+        new, warnings = clamp_controls(self._controls, changes, self.control_ranges)
+        self._controls = new  # one reference assignment: atomic for readers
+        for w in warnings:
+            self._error(f"control: {w}", log_only=True)
+        return new, warnings
+
+    def reset(self) -> None:
+        """Re-seed the stream; the body continues from where it is."""
+        self._pending_reset = True
+
+    @property
+    def latency_frames(self) -> int:
+        return self.sampler.latency_frames
+
+    @property
+    def latency_s(self) -> float:
+        return self.latency_frames / FPS
+
+    def _apply_controls(self, ctl: Controls) -> None:
+        old = self._applied
+        if ctl == old and not self._pending_reset:
+            return
+        if ctl.muted != old.muted:
+            self.program.set_muted(ctl.muted)
+        if ctl.encoder != old.encoder:
+            self._switch_encoder(ctl.encoder)
+        if ctl.seed != old.seed or self._pending_reset:
+            self.sampler.gen.manual_seed(int(ctl.seed) + (7919 * self.tau if self._pending_reset else 0))
+            self._pending_reset = False
+        self.sampler.set_params(self._sampler_params(ctl))
+        self._applied = ctl
+
+    def _switch_encoder(self, kind: str) -> None:
+        """Swap music encoder and its diffusion model mid-stream: replay the buffered audio
+        through the new encoder so every token in the buffer gets its new feature."""
+        enc = self._encoder(kind)
+        stream = enc.stream()
+        n = self.sampler.x.shape[1]
+        start = max(0, self.tau - n - 64)
+        feats = []
+        for t in range(start, self.tau):
+            feats.append(np.asarray(stream.step(self.program.read(t * HOP, HOP)), dtype=np.float32))
+        den = self.bundle.denoisers[kind]
+        c = torch.zeros(1, n, int(den.cfg.music_dim))
+        if feats:
+            f = torch.from_numpy(np.stack(feats[-n:]))
+            c[0, n - len(f):] = f
+        self.enc_stream = stream
+        self.sampler.model = den
+        self.sampler.dc = int(den.cfg.music_dim)
+        self.sampler.c = c
+
+    # ------------------------------------------------------------ the tick
+    def tick(self) -> list[Frame]:
+        """Consume music frame ``tau`` and return the frames emitted (one in steady state;
+        none or several for a few ticks after the window length changes). Never raises on
+        bad audio or a bad model step: errors are recorded and the stream goes on."""
+        t0 = time.perf_counter()
+        ctl = self._controls
+        try:
+            self._apply_controls(ctl)
+        except Exception as e:  # a bad control must not stop the stream
+            self._error(f"controls: {e}")
+        tau = self.tau
+        try:
+            self.program.ensure((tau + 1) * HOP)
+            samples = self.program.read(tau * HOP, HOP)
+            c = np.asarray(self.enc_stream.step(samples), dtype=np.float32)
+            readout = self.enc_stream.readout()
+        except Exception as e:
+            self._error(f"music: {e}")
+            c = np.zeros(self.sampler.dc, dtype=np.float32)
+            readout = {}
+        t1 = time.perf_counter()
+        resets = self.sampler.nan_resets
+        emitted = self.sampler.step(torch.from_numpy(c)[None])
+        if self.sampler.nan_resets != resets:
+            self._error("sampler: non-finite values; window rebuilt from history", log_only=True)
+        t2 = time.perf_counter()
+        decoded = [(index, self._decode(z, index)) for index, z in emitted]
+        t3 = time.perf_counter()
+        self.tau += 1
+        events = tuple(self._drain_events())
+        timings = {"music_ms": (t1 - t0) * 1e3, "sampler_ms": (t2 - t1) * 1e3, "decode_ms": (t3 - t2) * 1e3}
+        frames = [
+            Frame(index=index, music_time_s=index / FPS, energy=float(readout.get("energy", 0.0)),
+                  beat_phase=float(readout.get("phase", 0.0)), tempo_bpm=float(readout.get("bpm", 0.0)),
+                  tick_ms=(t3 - t0) * 1e3, timings=timings, events=events if i == 0 else (), **d)
+            for i, (index, d) in enumerate(decoded)
+        ]
+        for f in frames:
+            self._publish(f)
+        return frames
+
+    def _decode(self, z: torch.Tensor, index: int) -> dict:
+        """Emitted latent -> VAE (causal, streaming) -> 272-D -> heading integration -> FK."""
+        b = self.bundle
+        with torch.no_grad():
+            zz = z * torch.as_tensor(b.latent_std) + torch.as_tensor(b.latent_mean)
+            m, self.vae_state = b.vae.decode_step(zz.float(), self.vae_state)
+        feat = b.normalizer.denormalize(m[0].numpy().astype(np.float64))
+        d = self.decoder.step(feat)
+        joints = forward_kinematics(d["rotations"], d["root"], self.offsets)
+        return {"joints": joints.astype(np.float32), "rotations": d["rotations"].astype(np.float32),
+                "root": d["root"].astype(np.float32), "offsets": self.offsets.astype(np.float32),
+                "features": feat.astype(np.float32), "joints_decoded": d["joints"].astype(np.float32)}
+
+    def _drain_events(self) -> list:
+        ev = getattr(self.program, "pop_events", None)
+        return list(ev()) if callable(ev) else []
+
+    def _publish(self, frame: Frame) -> None:
+        with self._lock:
+            self._latest = frame
+            subs = list(self._subscribers)
+        for fn in subs:
+            try:
+                fn(frame)
+            except Exception as e:
+                self._error(f"subscriber {getattr(fn, '__name__', fn)}: {e}")
+
+    def _error(self, msg: str, log_only: bool = False) -> None:
+        entry = f"[frame {self.tau}] {msg}"
+        if not log_only:
+            entry += "\n" + traceback.format_exc(limit=3)
+        self.errors.append(entry)
+        del self.errors[:-50]
+
+    # ------------------------------------------------------------ consumers
+    def latest(self) -> Frame | None:
+        return self._latest
+
+    def subscribe(self, fn: Callable[[Frame], None]) -> Callable[[], None]:
+        """Call ``fn(frame)`` from the engine thread for every frame; returns an unsubscribe."""
+        with self._lock:
+            self._subscribers.append(fn)
+
+        def unsubscribe() -> None:
+            with self._lock:
+                if fn in self._subscribers:
+                    self._subscribers.remove(fn)
+
+        return unsubscribe
+
+    # ------------------------------------------------------------ running
+    def run_offline(self, n_ticks: int) -> list[Frame]:
+        """Tick ``n_ticks`` times as fast as possible (virtual time), returning the frames."""
+        return [f for _ in range(n_ticks) for f in self.tick()]
+
+    def start(self) -> None:
+        if self._thread is not None and self._thread.is_alive():
+            return
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._loop, name="discoforcing-engine", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+            self._thread = None
+
+    def _loop(self) -> None:
+        """Tick whenever the playhead has passed the end of the next music frame."""
+        while not self._stop.is_set():
+            try:
+                due = int(self.clock.now_samples()) // HOP
+                if self.tau < due:
+                    if due - self.tau > 3 * FPS:  # fell far behind (e.g. paused debugger): skip ahead
+                        self._error(f"engine: {due - self.tau} frames behind; skipping ahead", log_only=True)
+                        self.tau = due - 1
+                    self.tick()
+                    continue
+                wait = ((self.tau + 1) * HOP - self.clock.now_samples()) / SR
+                self._stop.wait(min(max(wait, 0.001), 0.02))
+            except Exception as e:  # keep the loop alive whatever happens inside a tick
+                self._error(f"engine: {e}")
+                self._stop.wait(0.01)
+
+
+@dataclass
+class Recorder:
+    """Collects frames from an engine subscription into a motion clip."""
+
+    frames: list[Frame] = field(default_factory=list)
+    recording: bool = False
+
+    def __call__(self, frame: Frame) -> None:
+        if self.recording:
+            self.frames.append(frame)
+
+    def to_motion(self, meta: dict | None = None):
+        from core.motion.io import Motion
+
+        if not self.frames:
+            raise ValueError("nothing recorded")
+        fr = self.frames
+        rot = np.stack([f.rotations for f in fr])
+        root = np.stack([f.root for f in fr])
+        m = Motion(rotations=rot, root=root, offsets=fr[0].offsets, features=np.stack([f.features for f in fr]),
+                   meta=dict(meta or {}, first_frame=fr[0].index))
+        return m

@@ -1,0 +1,53 @@
+"""discoforcing generate: music files in, a motion .npz (and BVH) out."""
+from __future__ import annotations
+
+import argparse
+
+from discoforcing.commands._util import emit
+
+
+def _mute(s: str) -> tuple[float, float]:
+    try:
+        a, b = s.split(":")
+        return float(a), float(b)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--mute expects START:END in seconds, got {s!r}")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("generate", help="generate a dance for music files (offline, same engine as live)")
+    p.add_argument("--music", action="append", required=True, help="audio file; repeat for several tracks")
+    p.add_argument("--switch-at", type=float, action="append", default=[], help="switch to the next track at SEC")
+    p.add_argument("--mute", type=_mute, action="append", default=[], help="silence START:END seconds")
+    p.add_argument("--seconds", type=float, required=True)
+    p.add_argument("--out", required=True)
+    p.add_argument("--bvh")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--guidance", type=float, default=None)
+    p.add_argument("--window", type=int, default=None)
+    p.add_argument("--ctx", type=int, default=None)
+    p.add_argument("--hist", type=int, default=None)
+    p.add_argument("--steps", type=int, default=None)
+    p.add_argument("--sampler", choices=["tg", "cfg"], default="tg")
+    p.add_argument("--encoder", choices=["vqpae", "librosa"], default="vqpae")
+    p.add_argument("--checkpoint")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from core.engine import Controls, clamp_controls
+    from core.generate import generate_to_file
+
+    changes = {"seed": args.seed, "sampler": args.sampler, "encoder": args.encoder}
+    for name, key in (("guidance", "guidance"), ("window", "window"), ("ctx", "l_ctx"), ("hist", "l_hist"), ("steps", "steps")):
+        v = getattr(args, name)
+        if v is not None:
+            changes[key] = v
+    controls, warnings = clamp_controls(Controls(), changes)
+    for w in warnings:
+        print(f"warning: {w}")
+    result = generate_to_file(args.music, args.out, args.seconds, args.switch_at, args.mute, controls,
+                              args.checkpoint, args.bvh, progress=not args.json)
+    emit(result, args.json)
+    return 0
