@@ -112,3 +112,34 @@ def decode_272(features: np.ndarray, offsets: np.ndarray | None = None) -> dict[
     if offsets is not None:
         out["joints_fk"] = forward_kinematics(rot, root, offsets).astype(np.float32)
     return out
+
+
+class StreamingDecoder272:
+    """Decode 272-D frames one at a time (the engine's hot path): keeps the integrated
+    heading and root XZ, so frame t needs only frames <= t. Agrees with ``decode_272``."""
+
+    def __init__(self) -> None:
+        self.H = np.eye(3)
+        self.pos = np.zeros(3)
+        self.t = 0
+
+    def reset(self, heading: np.ndarray | None = None, root_xz: np.ndarray | None = None) -> None:
+        self.H = np.eye(3) if heading is None else np.asarray(heading, dtype=np.float64)
+        self.pos = np.zeros(3) if root_xz is None else np.array([root_xz[0], 0.0, root_xz[1]], dtype=np.float64)
+        self.t = 0
+
+    def step(self, feature: np.ndarray) -> dict[str, np.ndarray]:
+        f = np.asarray(feature, dtype=np.float64)
+        if self.t > 0:
+            self.pos = self.pos + self.H.T @ np.array([f[0], 0.0, f[1]])
+            dR = sixd_to_matrix(f[SL_ROOT_ROT])
+            self.H = dR @ self.H
+        self.t += 1
+        local = f[SL_POS].reshape(J, 3)
+        world = local @ self.H  # rows: H^T @ local_j
+        world[:, 1] = local[:, 1]
+        world[:, 0] += self.pos[0]
+        world[:, 2] += self.pos[2]
+        rot = sixd_to_matrix(f[SL_ROT].reshape(J, 6))
+        rot[0] = self.H.T @ rot[0]
+        return {"joints": world, "rotations": rot, "root": world[0].copy(), "heading": self.H.copy()}

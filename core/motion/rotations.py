@@ -22,7 +22,8 @@ def _both(fn: Callable[..., torch.Tensor]) -> Callable[..., Array]:
 
     def wrapper(x, *args, **kwargs):
         if isinstance(x, np.ndarray):
-            out = fn(torch.from_numpy(np.ascontiguousarray(x)), *args, **kwargs)
+            # ascontiguousarray alone would turn a 0-d array into shape (1,)
+            out = fn(torch.from_numpy(np.ascontiguousarray(x).reshape(np.shape(x))), *args, **kwargs)
             return out.numpy()
         return fn(x, *args, **kwargs)
 

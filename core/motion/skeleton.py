@@ -53,11 +53,14 @@ REST_OFFSETS = np.array(
 )
 
 
+SKULL = 0.17  # metres of head above the head joint, in standing_height
+
+
 def rest_offsets(height: float | None = None) -> np.ndarray:
     """The neutral rest offsets (22, 3), optionally scaled to a standing height in metres."""
     off = REST_OFFSETS.copy()
-    if height is not None:
-        off *= height / standing_height(REST_OFFSETS)
+    if height is not None:  # the skull allowance in standing_height is a constant, not scaled
+        off *= (height - SKULL) / (standing_height(REST_OFFSETS) - SKULL)
     return off
 
 
@@ -73,7 +76,7 @@ def rest_joints(offsets: np.ndarray) -> np.ndarray:
 def standing_height(offsets: np.ndarray) -> float:
     """Head joint to toe height of the rest pose, plus ~0.17 m of skull above the head joint."""
     j = rest_joints(offsets)
-    return float(j[15, 1] - j[[10, 11], 1].min() + 0.17)
+    return float(j[15, 1] - j[[10, 11], 1].min() + SKULL)
 
 
 def pelvis_height(offsets: np.ndarray) -> float:
