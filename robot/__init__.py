@@ -1,0 +1,20 @@
+"""Unitree G1 side of DiscoForcing: model, SMPL->G1 retargeting (mink), 50 Hz resampling,
+MuJoCo simulation (PD at 200 Hz), metrics, a live thread and viewer helpers.
+
+Public API (import from the submodules):
+
+- ``robot.model``: ``load_g1() -> G1`` (MjModel, ``joint_names``, limits, torque limits,
+  armature, kp/kd), ``load_model()``, ``JOINT_NAMES``, ``tpose_qpos()``.
+- ``robot.frames``: ``yup_to_zup``, ``zup_to_yup``, ``rotation_yup_to_zup`` and friends —
+  the only y-up <-> z-up conversion.
+- ``robot.retarget``: ``Retargeter(offsets=...)``, ``.step(joints, rotations) -> qpos (36,)``,
+  ``.last`` (``FrameInfo`` flags and residuals), ``RetargetConfig``.
+- ``robot.resample``: ``StreamingResampler.push(q30) -> [q50, ...]``, ``resample_offline``.
+- ``robot.sim``: ``G1Sim(mode)``, ``.step(ref_qpos)``, ``Policy``, ``PDReferencePolicy``,
+  ``GravityCompPDPolicy``.
+- ``robot.metrics``: ``RobotMetrics`` (definitions in its docstring).
+- ``robot.run``: ``retarget_motion(motion)``, ``run_robot(motion, mode) -> RobotResult``,
+  ``LiveRobot``.
+- ``robot.visual``: ``g1_visual_meshes()``, ``body_poses_yup(data)``, ``G1Poser``.
+- ``robot.bench``: ``bench_robot(seconds) -> dict``; ``robot.synthetic``: ``dance_motion``.
+"""

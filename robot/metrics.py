@@ -1,0 +1,124 @@
+"""Robot-side metrics, accumulated while the simulator runs.
+
+Definitions (all honest about what they measure):
+
+- ``tracking_error_rad``: mean |q - q_ref| over the 29 joints and every 200 Hz control step
+  (physics); 0 in kinematic mode, where the reference is played exactly.
+- ``torque_saturation``: share of (joint, control step) pairs where the PD torque asked for
+  reached the joint's torque limit and was clipped (physics).
+- ``limit_hits``: number of times a joint arrives within 0.01 rad of (or beyond) one of its
+  limits (onsets, counted per joint).
+- ``foot_slip_m``: total horizontal distance (both feet summed) that a foot moves between two
+  consecutive 50 Hz samples while it is in contact in both (contact = its lowest collision
+  point within 2 cm of the floor); ``foot_slip_m_per_s`` divides by the clip length.
+- ``self_collisions``: contacts between robot geoms of non-adjacent bodies (neither is the
+  other's parent), summed over 50 Hz samples.
+- ``penetration_max_m``: deepest point of robot collision geometry below the floor.
+- ``harness_force_n_mean``: mean magnitude of the pelvis weld's constraint force (N) over
+  control steps with the harness on (read from ``data.efc_force``); 0 when it is off.
+- ``falls``: see ``robot.sim`` (the pelvis dropping below ``FALL_HEIGHT_FRACTION`` of the
+  reference pelvis height, or the torso tilting past 60 degrees); ``instabilities``: resets
+  after NaN / huge accelerations / MuJoCo warnings.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+CONTACT_HEIGHT_M = 0.02
+LIMIT_MARGIN_RAD = 0.01
+
+
+@dataclass
+class RobotMetrics:
+    """Accumulators; ``summary()`` returns the JSON-ready figures."""
+
+    n_control: int = 0
+    track_err_sum: float = 0.0
+    sat_count: int = 0
+    sat_total: int = 0
+    limit_hits: int = 0
+    foot_slip_m: float = 0.0
+    self_collisions: int = 0
+    penetration_max_m: float = 0.0
+    harness_force_sum: float = 0.0
+    harness_steps: int = 0
+    falls: int = 0
+    instabilities: int = 0
+    n_samples: int = 0
+    sample_dt: float = 0.02
+    _at_limit: np.ndarray | None = None
+    _feet_prev: np.ndarray | None = None
+    _contact_prev: np.ndarray | None = None
+    events: list[str] = field(default_factory=list)
+
+    def control(self, q: np.ndarray, q_ref: np.ndarray, tau_asked: np.ndarray, tau_limit: np.ndarray) -> None:
+        """One 200 Hz control step (physics)."""
+        self.n_control += 1
+        self.track_err_sum += float(np.mean(np.abs(q - q_ref)))
+        self.sat_count += int(np.count_nonzero(np.abs(tau_asked) >= tau_limit))
+        self.sat_total += len(tau_limit)
+
+    def harness(self, force_n: float) -> None:
+        self.harness_force_sum += force_n
+        self.harness_steps += 1
+
+    def sample(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray, feet_xy: np.ndarray,
+               feet_low: np.ndarray, self_contacts: int, lowest: float) -> None:
+        """One 50 Hz sample of the robot state (both modes)."""
+        self.n_samples += 1
+        at = (q <= lower + LIMIT_MARGIN_RAD) | (q >= upper - LIMIT_MARGIN_RAD)
+        prev = np.zeros_like(at) if self._at_limit is None else self._at_limit
+        self.limit_hits += int(np.count_nonzero(at & ~prev))
+        self._at_limit = at
+        contact = feet_low < CONTACT_HEIGHT_M
+        if self._feet_prev is not None:
+            both = contact & self._contact_prev
+            step = np.linalg.norm(feet_xy - self._feet_prev, axis=1)
+            self.foot_slip_m += float(step[both].sum())
+        self._feet_prev = feet_xy.copy()
+        self._contact_prev = contact
+        self.self_collisions += int(self_contacts)
+        self.penetration_max_m = max(self.penetration_max_m, -lowest)
+
+    def break_continuity(self) -> None:
+        """After a reset the next sample starts a new track (no slip across the jump)."""
+        self._feet_prev = None
+        self._contact_prev = None
+
+    def summary(self) -> dict[str, float | int]:
+        seconds = self.n_samples * self.sample_dt
+        return {
+            "tracking_error_rad": self.track_err_sum / self.n_control if self.n_control else 0.0,
+            "torque_saturation": self.sat_count / self.sat_total if self.sat_total else 0.0,
+            "limit_hits": int(self.limit_hits),
+            "foot_slip_m": float(self.foot_slip_m),
+            "foot_slip_m_per_s": float(self.foot_slip_m / seconds) if seconds else 0.0,
+            "self_collisions": int(self.self_collisions),
+            "penetration_max_m": float(self.penetration_max_m),
+            "harness_force_n_mean": self.harness_force_sum / self.harness_steps if self.harness_steps else 0.0,
+            "falls": int(self.falls),
+            "instabilities": int(self.instabilities),
+            "seconds": float(seconds),
+        }
+
+
+def adjacent_body_pairs(m: mujoco.MjModel) -> set[tuple[int, int]]:
+    """Unordered (parent, child) body pairs."""
+    return {tuple(sorted((b, int(m.body_parentid[b])))) for b in range(1, m.nbody)}
+
+
+def count_self_contacts(m: mujoco.MjModel, d: mujoco.MjData, adjacent: set[tuple[int, int]]) -> int:
+    """Contacts in ``d`` between geoms of two different, non-adjacent robot bodies."""
+    n = 0
+    for i in range(d.ncon):
+        c = d.contact[i]
+        b1, b2 = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
+        if b1 == 0 or b2 == 0 or b1 == b2:
+            continue
+        if tuple(sorted((b1, b2))) in adjacent:
+            continue
+        n += 1
+    return n
