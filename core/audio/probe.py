@@ -1,0 +1,124 @@
+"""Rhythm probe: how much beat phase and tempo a linear map can read from c_t.
+
+Ridge regression fitted on the corpus's train-split rows predicts (cos 2pi phase,
+sin 2pi phase, log2 bpm) per frame; scored on the test split (val if there is no test).
+Targets come from each clip's ``beats`` (frame indices at 30 fps): between consecutive
+beats b_i <= t < b_{i+1}, phase = (t - b_i)/(b_{i+1} - b_i) and bpm = 1800/(b_{i+1} - b_i);
+frames outside the first and last beat are not scored. The same probe runs on any
+``MusicEncoder``, so librosa and VQ-PAE are compared on equal terms.
+
+Reported: ``phase_err`` mean circular error in beats (0..0.5; chance 0.25),
+``phase_err_deg``, ``tempo_within_4pct`` share of frames after the first 2 s whose bpm is
+within 4 %, ``tempo_mae_bpm``, frame counts.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from core.audio.io import HOP, SR, load_audio
+
+FPS = SR // HOP
+
+
+def beat_targets(beats: np.ndarray, T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(phase in [0,1), bpm, valid) per frame from beat frame indices."""
+    b = np.unique(np.asarray(beats, dtype=np.int64))
+    phase = np.zeros(T)
+    bpm = np.zeros(T)
+    valid = np.zeros(T, dtype=bool)
+    for b0, b1 in zip(b[:-1], b[1:]):
+        lo, hi = max(0, b0), min(T, b1)
+        if hi <= lo or b1 <= b0:
+            continue
+        t = np.arange(lo, hi)
+        phase[lo:hi] = (t - b0) / (b1 - b0)
+        bpm[lo:hi] = 60.0 * FPS / (b1 - b0)
+        valid[lo:hi] = True
+    return phase, bpm, valid
+
+
+def _split_rows(encoder: Any, corpus_dir: Path, splits: tuple[str, ...]) -> dict[str, np.ndarray] | None:
+    index = json.loads((corpus_dir / "index.json").read_text())
+    X, P, BPM, TT = [], [], [], []
+    for c in index.get("clips", []):
+        if c.get("split") not in splits or not c.get("audio") or not c.get("motion"):
+            continue
+        npz = corpus_dir / c["motion"]
+        if not npz.exists():
+            continue
+        with np.load(npz, allow_pickle=False) as z:
+            if "beats" not in z.files:
+                continue
+            beats = z["beats"]
+        ap = Path(c["audio"])
+        audio = load_audio(ap if ap.is_absolute() else corpus_dir / ap)
+        feats = encoder.encode_offline(audio)
+        phase, bpm, valid = beat_targets(beats, len(feats))
+        X.append(feats[valid]); P.append(phase[valid]); BPM.append(bpm[valid])
+        TT.append(np.arange(len(feats))[valid])
+    if not X:
+        return None
+    return {"x": np.concatenate(X).astype(np.float64), "phase": np.concatenate(P),
+            "bpm": np.concatenate(BPM), "t": np.concatenate(TT)}
+
+
+def _fit_ridge(x: np.ndarray, y: np.ndarray, lam: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    mu, sd = x.mean(0), x.std(0) + 1e-6  # standardise so one lambda suits every feature scale
+    xs = np.hstack([(x - mu) / sd, np.ones((len(x), 1))])
+    reg = lam * np.eye(xs.shape[1])
+    reg[-1, -1] = 0.0  # do not shrink the bias
+    w = np.linalg.solve(xs.T @ xs + reg, xs.T @ y)
+    return w, mu, sd
+
+
+def probe_encoder(encoder: Any, corpus_dir: str | Path, ridge: float = 1.0, skip_seconds: float = 2.0) -> dict:
+    """Fit on train rows, score on test rows (val if no test); returns the metrics dict."""
+    corpus_dir = Path(corpus_dir)
+    if not (corpus_dir / "index.json").exists():
+        raise FileNotFoundError(f"{corpus_dir / 'index.json'}: no corpus index")
+    train = _split_rows(encoder, corpus_dir, ("train",))
+    test = _split_rows(encoder, corpus_dir, ("test",)) or _split_rows(encoder, corpus_dir, ("val",))
+    if train is None or test is None:
+        raise ValueError(f"{corpus_dir}: the probe needs train and test (or val) clips with audio and beats")
+
+    def targets(d: dict) -> np.ndarray:
+        ang = 2 * np.pi * d["phase"]
+        return np.stack([np.cos(ang), np.sin(ang), np.log2(d["bpm"])], axis=1)
+
+    w, mu, sd = _fit_ridge(train["x"], targets(train), ridge)
+    xs = np.hstack([(test["x"] - mu) / sd, np.ones((len(test["x"]), 1))])
+    pred = xs @ w
+    ph = (np.arctan2(pred[:, 1], pred[:, 0]) / (2 * np.pi)) % 1.0
+    err = np.abs((ph - test["phase"] + 0.5) % 1.0 - 0.5)
+    bpm_pred = 2.0 ** pred[:, 2]
+    late = test["t"] >= skip_seconds * FPS
+    rel = np.abs(bpm_pred / test["bpm"] - 1.0)
+    return {
+        "encoder": getattr(encoder, "name", type(encoder).__name__),
+        "dim": int(train["x"].shape[1]),
+        "phase_err": float(err.mean()),
+        "phase_err_deg": float(err.mean() * 360.0),
+        "phase_within_0.1": float((err < 0.1).mean()),
+        "tempo_within_4pct": float((rel[late] < 0.04).mean()) if late.any() else float("nan"),
+        "tempo_mae_bpm": float(np.abs(bpm_pred - test["bpm"])[late].mean()) if late.any() else float("nan"),
+        "n_train_frames": int(len(train["x"])),
+        "n_test_frames": int(len(test["x"])),
+        "chance_phase_err": 0.25,
+    }
+
+
+def compare_encoders(corpus_dir: str | Path, checkpoint_dir: str | Path | None = None,
+                     kinds: tuple[str, ...] = ("librosa", "vqpae")) -> dict[str, dict]:
+    """The same probe on several encoders; VQ-PAE without a checkpoint is random-init (seed 0)."""
+    from core.audio.encoder import make_encoder
+
+    out = {}
+    for k in kinds:
+        enc = make_encoder(k, checkpoint_dir if k == "vqpae" else None)
+        out[k] = probe_encoder(enc, corpus_dir)
+        out[k]["checkpoint"] = str(checkpoint_dir) if (k == "vqpae" and checkpoint_dir) else None
+    return out

@@ -1,0 +1,558 @@
+"""VQ-PAE: the paper's causal music encoder (Sec. "Causal Music Processing").
+
+    audio --(fixed log-mel, hop 735, window ends at (t+1)*HOP)--> mel_t
+          --(dilated causal Conv1D, left padding only)--> f_causal_t  (C channels)
+    (a) f_vq_t  = RVQ(FFN_vq(f_causal_t))                  residual VQ, EMA codebooks
+    (b) z_t     = W_pae f_causal_t  (K periodic channels); over the causal window z_{t-N+1..t}:
+        FFT -> amplitude A, frequency F (power-weighted mean), offset B (DC);
+        phase phi = atan2(FC_phase(window)) / 2pi;   f_pae(s) = A sin(2pi(F s - phi)) + B
+    decoder (training only): [f_pae curves; f_vq] -> the mel window (autoencoder loss).
+
+Per-frame output c_t (``dim = vq_dim + 4K``; default 32 + 4*8 = 64):
+
+    [0 : vq_dim]                 f_vq (sum of the RVQ codewords)
+    [vq_dim + 4k + 0, + 1]       A_k cos(2 pi phi_k), A_k sin(2 pi phi_k)   (phase at frame t)
+    [vq_dim + 4k + 2]            F_k in Hz / 4 (a 120 bpm pulse is 2 Hz -> 0.5)
+    [vq_dim + 4k + 3]            B_k
+
+Time s inside the window is in seconds with s = 0 at frame t (the window's last frame), so
+phi is the phase *now*. Row t depends on audio up to (t+1)*HOP only: receptive field
+= n_fft samples + (1 + sum (k-1) d) + N - 1 frames (~4.2 s at the defaults).
+
+``VQPAEStream`` computes one row per tick from HOP new samples with cached conv inputs;
+``encode_offline`` runs the same modules over a whole sequence. Both infer in float64 and
+agree to <= 1e-5 (tested; in practice to the last float32 bit or one ulp) and pick the same
+codes (a flip would need an exact distance tie).
+"""
+from __future__ import annotations
+
+import copy
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import librosa
+from scipy.special import erf as _erf
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from core.audio.io import HOP, SR
+
+FPS = SR // HOP
+CONFIG_NAME = "music.json"
+WEIGHTS_NAME = "music.safetensors"
+
+
+@dataclass
+class VQPAEConfig:
+    n_fft: int = 1024
+    n_mels: int = 64
+    hidden: int = 64
+    kernel: int = 3
+    dilations: tuple[int, ...] = (1, 2, 4, 8, 16)
+    latent: int = 32  # channels of f_causal
+    vq_dim: int = 32
+    n_codebooks: int = 4
+    codebook_size: int = 64
+    pae_channels: int = 8  # K
+    pae_window: int = 64  # N frames (~2.1 s)
+    decoder_hidden: int = 64
+    commitment: float = 0.25
+    ema_decay: float = 0.95
+    dead_usage: float = 0.05  # EMA cluster size below this -> code re-initialised
+
+    @property
+    def dim(self) -> int:
+        return self.vq_dim + 4 * self.pae_channels
+
+    @property
+    def conv_receptive_frames(self) -> int:
+        return 1 + sum((self.kernel - 1) * d for d in self.dilations)
+
+    @property
+    def receptive_frames(self) -> int:
+        return self.conv_receptive_frames + self.pae_window - 1
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["dilations"] = list(self.dilations)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "VQPAEConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"VQ-PAE config has unknown keys {sorted(unknown)}")
+        d = dict(d)
+        if "dilations" in d:
+            d["dilations"] = tuple(int(x) for x in d["dilations"])
+        return cls(**d)
+
+
+# ---------------------------------------------------------------------------------------
+# Front end
+# ---------------------------------------------------------------------------------------
+class LogMel(nn.Module):
+    """Fixed causal log-mel: frame t = samples [(t+1)*HOP - n_fft, (t+1)*HOP) (zeros before 0)."""
+
+    def __init__(self, n_fft: int, n_mels: int) -> None:
+        super().__init__()
+        self.n_fft = n_fft
+        win = torch.hann_window(n_fft, periodic=True, dtype=torch.float32)
+        fb = torch.tensor(librosa.filters.mel(sr=SR, n_fft=n_fft, n_mels=n_mels, fmin=30.0, fmax=SR / 2),
+                          dtype=torch.float32)
+        # Not persistent: they are functions of the config, not learned.
+        self.register_buffer("window", win, persistent=False)
+        self.register_buffer("fb", fb, persistent=False)
+
+    def frames(self, frames: torch.Tensor) -> torch.Tensor:
+        """(..., n_fft) time frames -> (..., n_mels) normalised log-mel."""
+        spec = torch.fft.rfft(frames * self.window, dim=-1)
+        power = spec.real.square() + spec.imag.square()
+        mel = power @ self.fb.T
+        # log10 with a floor; (x + 2) / 2 maps silence (-5) .. loud (3) to about -1.5 .. 2.5.
+        return (torch.log10(mel + 1e-5) + 2.0) / 2.0
+
+    def forward(self, audio: torch.Tensor) -> torch.Tensor:
+        """(B, S) audio, S a multiple of HOP -> (B, n_mels, S // HOP)."""
+        x = F.pad(audio, (self.n_fft - HOP, 0))
+        fr = x.unfold(-1, self.n_fft, HOP)  # (B, T, n_fft)
+        return self.frames(fr).transpose(1, 2)
+
+
+# ---------------------------------------------------------------------------------------
+# Encoder
+# ---------------------------------------------------------------------------------------
+class CausalConvEncoder(nn.Module):
+    """1x1 in -> residual dilated causal convs (left padding only) -> 1x1 out = f_causal."""
+
+    def __init__(self, cfg: VQPAEConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.inp = nn.Conv1d(cfg.n_mels, cfg.hidden, 1)
+        self.convs = nn.ModuleList(
+            nn.Conv1d(cfg.hidden, cfg.hidden, cfg.kernel, dilation=d) for d in cfg.dilations
+        )
+        self.out = nn.Conv1d(cfg.hidden, cfg.latent, 1)
+
+    def forward(self, mel: torch.Tensor) -> torch.Tensor:
+        h = self.inp(mel)
+        for conv, d in zip(self.convs, self.cfg.dilations):
+            pad = (self.cfg.kernel - 1) * d
+            h = h + F.gelu(conv(F.pad(h, (pad, 0))))
+        return self.out(h)
+
+
+class ResidualVQ(nn.Module):
+    """Residual VQ with EMA codebooks, straight-through gradients and dead-code restarts."""
+
+    def __init__(self, cfg: VQPAEConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        g = torch.Generator().manual_seed(1234)
+        embed = torch.randn(cfg.n_codebooks, cfg.codebook_size, cfg.vq_dim, generator=g) * 0.5
+        self.register_buffer("embed", embed)
+        self.register_buffer("cluster_size", torch.ones(cfg.n_codebooks, cfg.codebook_size))
+        self.register_buffer("embed_sum", embed.clone())
+        # 0 until the first training batch replaces the random codebooks with data vectors
+        # (k-means++-free "data init": random codes far from the data would all go dead).
+        self.register_buffer("initialised", torch.zeros(()))
+
+    def quantize(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(M, vq_dim) -> (sum of codewords (M, vq_dim), indices (M, n_codebooks)); no grad."""
+        r = z
+        total = torch.zeros_like(z)
+        idx_all = []
+        for q in range(self.cfg.n_codebooks):
+            e = self.embed[q]
+            d = (r.square().sum(-1, keepdim=True) - 2.0 * r @ e.T + e.square().sum(-1)[None, :])
+            idx = d.argmin(-1)
+            code = e[idx]
+            total = total + code
+            r = r - code
+            idx_all.append(idx)
+        return total, torch.stack(idx_all, -1)
+
+    def forward(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, dict]:
+        """Training/eval forward on (M, vq_dim): (straight-through quantised, commit loss, stats)."""
+        if self.training and not bool(self.initialised):
+            self._data_init(z.detach())
+        with torch.no_grad():
+            total, idx = self.quantize(z.detach())
+        commit = F.mse_loss(z, total)
+        stats: dict[str, Any] = {}
+        if self.training:
+            self._ema_update(z.detach(), idx)
+        with torch.no_grad():
+            for q in range(self.cfg.n_codebooks):
+                p = torch.bincount(idx[:, q], minlength=self.cfg.codebook_size).float()
+                p = p / p.sum()
+                stats[f"perplexity_{q}"] = float(torch.exp(-(p * torch.log(p + 1e-10)).sum()))
+        return z + (total - z).detach(), commit, stats
+
+    @torch.no_grad()
+    def _data_init(self, z: torch.Tensor) -> None:
+        r = z
+        for q in range(self.cfg.n_codebooks):
+            pick = r[torch.randint(0, r.shape[0], (self.cfg.codebook_size,), device=r.device)]
+            pick = pick + 1e-3 * torch.randn_like(pick) * (r.std() + 1e-6)
+            self.embed[q].copy_(pick)
+            self.embed_sum[q].copy_(pick)
+            self.cluster_size[q].fill_(1.0)
+            d = r.square().sum(-1, keepdim=True) - 2.0 * r @ pick.T + pick.square().sum(-1)[None, :]
+            r = r - pick[d.argmin(-1)]
+        self.initialised.fill_(1.0)
+
+    @torch.no_grad()
+    def _ema_update(self, z: torch.Tensor, idx: torch.Tensor) -> None:
+        decay = self.cfg.ema_decay
+        r = z
+        for q in range(self.cfg.n_codebooks):
+            onehot = F.one_hot(idx[:, q], self.cfg.codebook_size).type(z.dtype)  # (M, S)
+            self.cluster_size[q].mul_(decay).add_(onehot.sum(0), alpha=1 - decay)
+            self.embed_sum[q].mul_(decay).add_(onehot.T @ r, alpha=1 - decay)
+            n = self.cluster_size[q].sum()
+            size = (self.cluster_size[q] + 1e-5) / (n + self.cfg.codebook_size * 1e-5) * n
+            self.embed[q].copy_(self.embed_sum[q] / size[:, None])
+            # Dead codes (no vector assigned for a long while) restart on random residuals of
+            # this batch, so the codebook keeps covering where the data actually is.
+            dead = self.cluster_size[q] < self.cfg.dead_usage
+            nd = int(dead.sum())
+            if nd:
+                pick = r[torch.randint(0, r.shape[0], (nd,), device=r.device)]
+                self.embed[q][dead] = pick
+                self.embed_sum[q][dead] = pick
+                self.cluster_size[q][dead] = 1.0
+            r = r - self.embed[q][idx[:, q]]
+
+
+class PeriodicHead(nn.Module):
+    """FFT parameters (A, F, B) and FC phase over a causal window of the K periodic channels."""
+
+    def __init__(self, cfg: VQPAEConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        K, N = cfg.pae_channels, cfg.pae_window
+        self.proj = nn.Conv1d(cfg.latent, K, 1)  # f_causal -> z (K channels)
+        # FC_phase: one small linear map per channel from its window to (sx, sy).
+        self.phase_w = nn.Parameter(torch.randn(K, N, 2) / math.sqrt(N))
+        self.phase_b = nn.Parameter(torch.zeros(K, 2))
+        freqs = torch.fft.rfftfreq(N, d=1.0 / FPS)[1:]  # Hz, DC excluded
+        self.register_buffer("freqs", freqs.float(), persistent=False)
+        s = (torch.arange(N, dtype=torch.float32) - (N - 1)) / FPS  # seconds, 0 at the window end
+        self.register_buffer("s", s, persistent=False)
+
+    def params(self, win: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """(M, K, N) windows -> A, F (Hz), B, phi (cycles), each (M, K)."""
+        N = win.shape[-1]
+        spec = torch.fft.rfft(win, dim=-1)
+        power = (spec.real.square() + spec.imag.square())[..., 1:]
+        total = power.sum(-1)
+        freq = (power * self.freqs).sum(-1) / (total + 1e-8)
+        amp = 2.0 * torch.sqrt(total + 1e-8) / N
+        offset = spec.real[..., 0] / N
+        sxy = torch.einsum("mkn,kno->mko", win, self.phase_w) + self.phase_b
+        phi = torch.atan2(sxy[..., 1], sxy[..., 0]) / (2.0 * math.pi)
+        return amp, freq, offset, phi
+
+    def curves(self, amp: torch.Tensor, freq: torch.Tensor, offset: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:
+        """f_pae over the window: (M, K, N)."""
+        arg = 2.0 * math.pi * (freq[..., None] * self.s - phi[..., None])
+        return amp[..., None] * torch.sin(arg) + offset[..., None]
+
+    @staticmethod
+    def features(amp: torch.Tensor, freq: torch.Tensor, offset: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:
+        """(M, K) params -> (M, 4K) per-frame features (layout in the module docstring)."""
+        # The phase at s = 0 is -phi; encode it on the circle, scaled by A, so a vanishing
+        # periodicity fades out smoothly instead of leaving a meaningless angle.
+        ang = -2.0 * math.pi * phi
+        f = torch.stack([amp * torch.cos(ang), amp * torch.sin(ang), freq / 4.0, offset], dim=-1)
+        return f.flatten(-2)
+
+
+class Decoder(nn.Module):
+    """Training-only: [f_pae curves; f_vq] over the window -> the mel window."""
+
+    def __init__(self, cfg: VQPAEConfig) -> None:
+        super().__init__()
+        c_in = cfg.pae_channels + cfg.vq_dim
+        h = cfg.decoder_hidden
+        self.net = nn.Sequential(
+            nn.Conv1d(c_in, h, 3, padding=1), nn.GELU(),
+            nn.Conv1d(h, h, 3, padding=1), nn.GELU(),
+            nn.Conv1d(h, cfg.n_mels, 3, padding=1),
+        )
+
+    def forward(self, curves: torch.Tensor, fvq: torch.Tensor) -> torch.Tensor:
+        x = torch.cat([curves, fvq[..., None].expand(-1, -1, curves.shape[-1])], dim=1)
+        return self.net(x)
+
+
+class VQPAE(nn.Module):
+    """The whole model: front end, encoder, RVQ, periodic head, decoder."""
+
+    def __init__(self, cfg: VQPAEConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.mel = LogMel(cfg.n_fft, cfg.n_mels)
+        self.encoder = CausalConvEncoder(cfg)
+        self.ffn_vq = nn.Sequential(nn.Linear(cfg.latent, cfg.hidden), nn.GELU(), nn.Linear(cfg.hidden, cfg.vq_dim))
+        self.rvq = ResidualVQ(cfg)
+        self.pae = PeriodicHead(cfg)
+        self.decoder = Decoder(cfg)
+
+    # -- training -------------------------------------------------------------------------
+    def loss(self, mel: torch.Tensor, ends: torch.Tensor) -> tuple[torch.Tensor, dict]:
+        """Autoencoder loss on mel crops (B, n_mels, L) at window end frames ends (B, S).
+
+        Every end must be >= receptive_frames - 1 so no window sees the crop's zero padding
+        (then a crop behaves exactly like the same stretch of a causal stream).
+        """
+        cfg = self.cfg
+        N = cfg.pae_window
+        f = self.encoder(mel)  # (B, C, L)
+        B, S = ends.shape
+        bidx = torch.arange(B, device=mel.device)[:, None].expand(B, S).reshape(-1)
+        e = ends.reshape(-1)
+        f_t = f[bidx, :, e]  # (M, C)
+        fvq, commit, stats = self.rvq(self.ffn_vq(f_t))
+        z = self.pae.proj(f)  # (B, K, L)
+        offs = torch.arange(N, device=mel.device) - (N - 1)
+        win_idx = e[:, None] + offs[None, :]  # (M, N)
+        zwin = z[bidx[:, None], :, win_idx].transpose(1, 2)  # (M, K, N)
+        target = mel[bidx[:, None], :, win_idx].transpose(1, 2)  # (M, n_mels, N)
+        amp, freq, off, phi = self.pae.params(zwin)
+        recon = self.decoder(self.pae.curves(amp, freq, off, phi), fvq)
+        rec = F.mse_loss(recon, target)
+        loss = rec + cfg.commitment * commit
+        stats.update({"recon": float(rec.detach()), "commit": float(commit.detach())})
+        return loss, stats
+
+    # -- inference ------------------------------------------------------------------------
+    @torch.no_grad()
+    def encode_mel(self, mel: torch.Tensor, chunk: int = 4096) -> torch.Tensor:
+        """(n_mels, T) normalised log-mel of a stream from its start -> (T, dim) rows."""
+        cfg = self.cfg
+        f = self.encoder(mel[None])[0]  # (C, T)
+        T = f.shape[-1]
+        fvq, _ = self.rvq.quantize(self.ffn_vq(f.T))
+        z = self.pae.proj(f[None])[0]  # (K, T)
+        # Before the stream start the window holds zeros, exactly as the stream's ring does.
+        zp = F.pad(z, (cfg.pae_window - 1, 0))
+        out = []
+        for t0 in range(0, T, chunk):  # chunks bound the (T, K, N) window tensor
+            t1 = min(T, t0 + chunk)
+            win = zp[:, t0 : t1 + cfg.pae_window - 1].unfold(-1, cfg.pae_window, 1).transpose(0, 1)
+            out.append(self.pae.features(*self.pae.params(win)))
+        return torch.cat([fvq, torch.cat(out, 0)], dim=-1)
+
+    @torch.no_grad()
+    def encode_audio(self, audio: np.ndarray) -> np.ndarray:
+        a = np.asarray(audio, dtype=np.float32).ravel()
+        T = -(-len(a) // HOP)
+        p0 = next(self.parameters())
+        x = torch.zeros(1, T * HOP, dtype=p0.dtype)
+        x[0, : len(a)] = torch.from_numpy(a).to(p0.dtype)
+        dev = p0.device
+        mel = self.mel(x.to(dev))[0]
+        return self.encode_mel(mel).cpu().numpy().astype(np.float32)
+
+
+class VQPAEStream:
+    """Per-tick VQ-PAE: ``step(HOP new samples) -> (dim,)``; conv inputs cached per layer.
+
+    Each dilated conv keeps the last (k-1)*d+1 inputs it needs, so a tick costs one mel
+    frame plus one output column per layer, not a recomputation of the receptive field.
+    The tick runs in NumPy on float64 copies of the weights: at these sizes (vectors of
+    64) PyTorch's per-op dispatch (~5-10 us x ~60 ops) costs more than the arithmetic,
+    and NumPy's ~1 us per op keeps a tick well under the 2 ms budget. Inference is
+    float64 on both paths (``VQPAEEncoder`` keeps a float64 copy for ``encode_offline``)
+    because the phase is an atan2 of two small numbers early in a stream: in float32 the
+    two paths' rounding differs by up to ~1e-4 there; in float64 rows agree to ~1e-12 and
+    then round to the same float32 (tested <= 1e-5, typically exact).
+    """
+
+    def __init__(self, model: VQPAE) -> None:
+        self.model = model.eval()
+        self.cfg = cfg = model.cfg
+        self.dim = cfg.dim
+        self.window_samples = cfg.n_fft + (cfg.receptive_frames - 1) * HOP
+
+        def npy(t: torch.Tensor) -> np.ndarray:
+            return t.detach().cpu().numpy().astype(np.float64).copy()
+
+        enc = model.encoder
+        self._win = npy(model.mel.window)
+        self._fb = npy(model.mel.fb)
+        self._w_in, self._b_in = npy(enc.inp.weight[:, :, 0]), npy(enc.inp.bias)
+        # A one-column dilated conv is a matmul with the taps' inputs stacked: W as (out, k*in).
+        self._convs = [(npy(c.weight.permute(0, 2, 1).reshape(c.out_channels, -1)), npy(c.bias), d)
+                       for c, d in zip(enc.convs, cfg.dilations)]
+        self._w_out, self._b_out = npy(enc.out.weight[:, :, 0]), npy(enc.out.bias)
+        self._ffn = [(npy(model.ffn_vq[0].weight), npy(model.ffn_vq[0].bias)),
+                     (npy(model.ffn_vq[2].weight), npy(model.ffn_vq[2].bias))]
+        self._codes = npy(model.rvq.embed)
+        self._code_sq = (self._codes ** 2).sum(-1)
+        self._w_z, self._b_z = npy(model.pae.proj.weight[:, :, 0]), npy(model.pae.proj.bias)
+        self._phase_w, self._phase_b = npy(model.pae.phase_w), npy(model.pae.phase_b)
+        self._freqs = npy(model.pae.freqs)
+        self.reset()
+
+    def reset(self) -> None:
+        cfg = self.cfg
+        self._audio = np.zeros(cfg.n_fft, dtype=np.float64)
+        self._caches = [np.zeros(((cfg.kernel - 1) * d + 1, cfg.hidden)) for d in cfg.dilations]
+        self._zwin = np.zeros((cfg.pae_channels, cfg.pae_window))
+        self.frame = -1
+        self._readout: dict[str, Any] = {"bpm": 0.0, "phase": 0.0, "energy": 0.0, "codes": []}
+
+    def step(self, new_samples: np.ndarray) -> np.ndarray:
+        """Advance one frame with its HOP new samples; returns row t as float32 (dim,)."""
+        x = np.asarray(new_samples, dtype=np.float32).ravel()
+        if x.size != HOP:
+            raise ValueError(f"step needs exactly HOP={HOP} new samples, got {x.size}")
+        self.frame += 1
+        cfg = self.cfg
+        a = self._audio
+        a[:-HOP] = a[HOP:]
+        a[-HOP:] = x
+        spec = np.fft.rfft(a * self._win)
+        power = spec.real ** 2 + spec.imag ** 2
+        mel = (np.log10(self._fb @ power + 1e-5) + 2.0) / 2.0
+        h = self._w_in @ mel + self._b_in
+        for cache, (w, b, d) in zip(self._caches, self._convs):
+            cache[:-1] = cache[1:]
+            cache[-1] = h
+            h = h + _gelu(w @ cache[::d].ravel() + b)
+        f = self._w_out @ h + self._b_out
+        (w1, b1), (w2, b2) = self._ffn
+        r = w2 @ _gelu(w1 @ f + b1) + b2
+        total = np.zeros_like(r)
+        idx = []
+        for e, e2 in zip(self._codes, self._code_sq):
+            i = int(np.argmin(e2 - 2.0 * (e @ r)))  # ||r||^2 is common to all codes
+            total = total + e[i]
+            r = r - e[i]
+            idx.append(i)
+        z = self._w_z @ f + self._b_z
+        zw = self._zwin
+        zw[:, :-1] = zw[:, 1:]
+        zw[:, -1] = z
+        N = cfg.pae_window
+        zs = np.fft.rfft(zw, axis=-1)
+        p = (zs.real ** 2 + zs.imag ** 2)[:, 1:]
+        tot = p.sum(-1)
+        freq = (p * self._freqs).sum(-1) / (tot + 1e-8)
+        amp = 2.0 * np.sqrt(tot + 1e-8) / N
+        off = zs.real[:, 0] / N
+        sxy = np.einsum("kn,kno->ko", zw, self._phase_w) + self._phase_b
+        phi = np.arctan2(sxy[:, 1], sxy[:, 0]) / (2.0 * math.pi)
+        ang = -2.0 * math.pi * phi
+        feat = np.stack([amp * np.cos(ang), amp * np.sin(ang), freq / 4.0, off], -1).ravel()
+        k = int(np.argmax(amp))
+        # Readout: the strongest periodic channel's frequency as a tempo, its phase as the beat.
+        self._readout = {"bpm": float(freq[k]) * 60.0, "phase": float((-phi[k]) % 1.0),
+                         "energy": float(mel.mean()), "codes": idx}
+        return np.concatenate([total, feat]).astype(np.float32)
+
+    def push(self, samples: np.ndarray) -> np.ndarray:
+        samples = np.asarray(samples, dtype=np.float32).ravel()
+        if len(samples) % HOP:
+            raise ValueError(f"push needs a multiple of HOP={HOP} samples, got {len(samples)}")
+        rows = [self.step(samples[i : i + HOP]) for i in range(0, len(samples), HOP)]
+        return np.stack(rows) if rows else np.zeros((0, self.dim), np.float32)
+
+    def readout(self) -> dict:
+        """Latest bpm / beat phase (strongest periodic channel), mean log-mel energy, codes."""
+        return dict(self._readout)
+
+
+def _gelu(x: np.ndarray) -> np.ndarray:
+    # Exact (erf) GELU, as torch.nn.functional.gelu's default.
+    return x * 0.5 * (1.0 + _erf(x * (1.0 / math.sqrt(2.0))))
+
+
+# ---------------------------------------------------------------------------------------
+# Checkpoints
+# ---------------------------------------------------------------------------------------
+def save_checkpoint(model: VQPAE, out_dir: str | Path, extra: dict | None = None) -> Path:
+    """Write ``music.safetensors`` (weights + codebooks) and ``music.json`` (config, extra)."""
+    from safetensors.torch import save_file
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
+    save_file(state, str(out / WEIGHTS_NAME))
+    meta = {"kind": "vqpae", "version": 1, "sr": SR, "hop": HOP, "dim": model.cfg.dim,
+            "config": model.cfg.to_dict(), **(extra or {})}
+    (out / CONFIG_NAME).write_text(json.dumps(meta, indent=2, default=float))
+    return out
+
+
+def load_checkpoint(ckpt_dir: str | Path, device: str = "cpu") -> VQPAE:
+    """Load a VQ-PAE; raises ValueError naming every missing/unexpected/mis-shaped tensor."""
+    from safetensors.torch import load_file
+
+    d = Path(ckpt_dir)
+    cfg_path, w_path = d / CONFIG_NAME, d / WEIGHTS_NAME
+    for p in (cfg_path, w_path):
+        if not p.exists():
+            raise FileNotFoundError(f"{p}: missing (a VQ-PAE checkpoint is {CONFIG_NAME} + {WEIGHTS_NAME})")
+    try:
+        meta = json.loads(cfg_path.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{cfg_path}: not valid JSON ({e})") from e
+    if meta.get("kind") != "vqpae" or "config" not in meta:
+        raise ValueError(f"{cfg_path}: not a VQ-PAE config (kind={meta.get('kind')!r})")
+    if meta.get("sr", SR) != SR or meta.get("hop", HOP) != HOP:
+        raise ValueError(f"{cfg_path}: trained for sr={meta.get('sr')} hop={meta.get('hop')}, need {SR}/{HOP}")
+    cfg = VQPAEConfig.from_dict(meta["config"])
+    model = VQPAE(cfg)
+    try:
+        state = load_file(str(w_path))
+    except Exception as e:
+        raise ValueError(f"{w_path}: unreadable safetensors ({e})") from e
+    expect = model.state_dict()
+    problems = [f"missing {k}" for k in expect if k not in state]
+    problems += [f"unexpected {k}" for k in state if k not in expect]
+    problems += [f"{k}: checkpoint {tuple(state[k].shape)} vs config {tuple(v.shape)}"
+                 for k, v in expect.items() if k in state and state[k].shape != v.shape]
+    if problems:
+        raise ValueError(f"{d}: weights do not match {CONFIG_NAME}: " + "; ".join(problems[:8])
+                         + (f" (+{len(problems) - 8} more)" if len(problems) > 8 else ""))
+    model.load_state_dict(state)
+    return model.to(device).eval()
+
+
+class VQPAEEncoder:
+    """``MusicEncoder`` around a VQ-PAE model (trained, or random with a fixed seed)."""
+
+    name = "vqpae"
+    fps = FPS
+
+    def __init__(self, model: VQPAE | None = None, seed: int = 0, checkpoint_dir: str | Path | None = None) -> None:
+        if model is None:
+            if checkpoint_dir is not None:
+                model = load_checkpoint(checkpoint_dir)
+            else:
+                torch.manual_seed(seed)
+                model = VQPAE(VQPAEConfig())
+        self.model = model.cpu().eval()
+        # float64 twin for inference (see VQPAEStream); training never touches it.
+        self._model64 = copy.deepcopy(self.model).double().eval()
+        self.dim = self.model.cfg.dim
+        self.checkpoint_dir = None if checkpoint_dir is None else str(checkpoint_dir)
+
+    def encode_offline(self, audio: np.ndarray) -> np.ndarray:
+        return self._model64.encode_audio(audio)
+
+    def stream(self) -> VQPAEStream:
+        return VQPAEStream(self.model)
+
+    def config(self) -> dict:
+        return {"kind": "vqpae", "checkpoint": self.checkpoint_dir, **self.model.cfg.to_dict(), "dim": self.dim}

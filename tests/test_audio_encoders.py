@@ -1,0 +1,171 @@
+"""Music encoders: causality (bit for bit), streaming == offline, checkpoints, training, probe, CLI."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from core.audio import HOP, SR, make_encoder
+from core.audio.librosa_features import DIM as LIBROSA_DIM, SL_TEMPO, LibrosaStream
+from core.audio.synthetic import click_track, write_click_corpus
+from core.audio.vqpae import CONFIG_NAME, VQPAE, VQPAEConfig, VQPAEEncoder, load_checkpoint, save_checkpoint
+
+
+@pytest.fixture(scope="module")
+def music():
+    x, _ = click_track(120.0, 6.0, seed=1)
+    return x
+
+
+@pytest.fixture(scope="module")
+def vq():
+    return VQPAEEncoder(seed=0)  # untrained, fixed seed
+
+
+@pytest.mark.parametrize("kind", ["librosa", "vqpae"])
+def test_causality_bit_for_bit(kind, music, vq):
+    enc = vq if kind == "vqpae" else make_encoder("librosa")
+    tau = 90  # frames
+    other = music.copy()
+    other[(tau + 1) * HOP :] = np.random.default_rng(5).uniform(-1, 1, len(music) - (tau + 1) * HOP)
+    a, b = enc.encode_offline(music), enc.encode_offline(other)
+    assert a.shape == b.shape == (len(music) // HOP, enc.dim) and a.dtype == np.float32
+    assert np.array_equal(a[: tau + 1], b[: tau + 1])  # rows <= tau see audio < (tau+1)*HOP only
+    assert not np.allclose(a[tau + 1 :], b[tau + 1 :])  # and the later rows do react
+    s1, s2 = enc.stream(), enc.stream()
+    r1 = s1.push(music[: (tau + 1) * HOP])
+    r2 = s2.push(other[: (tau + 1) * HOP])
+    assert np.array_equal(r1, r2)
+
+
+def test_librosa_streaming_equals_offline_exactly(music):
+    enc = make_encoder("librosa")
+    off = enc.encode_offline(music)
+    s = enc.stream()
+    rows = np.stack([s.step(music[i * HOP : (i + 1) * HOP]) for i in range(len(off))])
+    assert np.array_equal(rows, off)
+    assert off.shape[1] == LIBROSA_DIM == 38
+
+
+def test_vqpae_streaming_matches_offline(music, vq):
+    off = vq.encode_offline(music)
+    s = vq.stream()
+    rows = np.stack([s.step(music[i * HOP : (i + 1) * HOP]) for i in range(len(off))])
+    assert np.abs(rows - off).max() <= 1e-5  # float32 rounding; codes identical
+    d = vq.model.cfg.vq_dim
+    assert np.array_equal(np.abs(rows[:, :d] - off[:, :d]) > 1e-4, np.zeros_like(rows[:, :d], bool))
+    r = s.readout()
+    assert set(r) >= {"bpm", "phase", "energy"} and 0 <= r["phase"] < 1
+
+
+def test_step_rejects_wrong_length(vq):
+    with pytest.raises(ValueError, match="HOP"):
+        vq.stream().step(np.zeros(100))
+    with pytest.raises(ValueError, match="HOP"):
+        LibrosaStream().step(np.zeros(HOP + 1))
+
+
+def test_partial_last_hop_is_zero_padded(vq):
+    x = np.zeros(HOP * 10 + 5, np.float32)
+    assert vq.encode_offline(x).shape[0] == 11 and make_encoder("librosa").encode_offline(x).shape[0] == 11
+
+
+def test_librosa_tempo_and_phase_on_clicks():
+    x, beats = click_track(128.0, 10.0, seed=0, offset=0.25)
+    s = LibrosaStream()
+    rows = s.push(x[: len(x) // HOP * HOP])
+    bpm = 120 * 2 ** rows[120:, SL_TEMPO]
+    assert np.mean(np.abs(bpm / 128 - 1) < 0.04) > 0.9
+    fr = (beats * 30).round().astype(int)
+    peaks = np.nonzero(rows[:, 2])[0]
+    assert len(peaks) >= 0.8 * len(beats)
+    r = s.readout()
+    assert abs(r["bpm"] - 128) < 5 and 0 <= r["phase"] < 1
+    # phase readout at frames just after a beat is near 0
+    s2 = LibrosaStream()
+    ph = []
+    for i in range(fr[-3] + 2):
+        s2.step(x[i * HOP : (i + 1) * HOP])
+        if i - 1 in set(fr[8:]):
+            ph.append(s2.readout()["phase"])
+    err = np.abs((np.array(ph) - 1 / (60 * 30 / 128) + 0.5) % 1 - 0.5)
+    assert np.median(err) < 0.15
+
+
+def test_vqpae_per_tick_cost_is_small(vq, music):
+    import time
+
+    s = vq.stream()
+    ts = []
+    for i in range(150):
+        t0 = time.perf_counter()
+        s.step(music[i * HOP : (i + 1) * HOP])
+        ts.append(time.perf_counter() - t0)
+    assert np.median(ts) < 0.01  # budget is 2 ms; loose here because the test machine is shared
+
+
+def test_checkpoint_roundtrip_and_validation(tmp_path, music):
+    torch.manual_seed(3)
+    cfg = VQPAEConfig(hidden=16, latent=8, vq_dim=8, n_codebooks=2, codebook_size=8, pae_channels=2,
+                      pae_window=16, decoder_hidden=16, dilations=(1, 2))
+    model = VQPAE(cfg)
+    save_checkpoint(model, tmp_path / "ck")
+    enc = make_encoder("vqpae", tmp_path / "ck")
+    assert enc.dim == 8 + 4 * 2
+    assert np.array_equal(enc.encode_offline(music), VQPAEEncoder(model).encode_offline(music))
+    meta = json.loads((tmp_path / "ck" / CONFIG_NAME).read_text())
+    meta["config"]["latent"] = 12
+    (tmp_path / "ck" / CONFIG_NAME).write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="do not match.*encoder"):
+        load_checkpoint(tmp_path / "ck")
+    meta["config"]["bogus"] = 1
+    (tmp_path / "ck" / CONFIG_NAME).write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="unknown keys"):
+        load_checkpoint(tmp_path / "ck")
+    with pytest.raises(FileNotFoundError, match="music.json"):
+        load_checkpoint(tmp_path / "nothing")
+    with pytest.raises(ValueError, match="unknown music encoder"):
+        make_encoder("mfcc")
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    return write_click_corpus(tmp_path_factory.mktemp("corpus"), n_clips=6, seconds=6.0, seed=0)
+
+
+def test_train_tiny_and_probe(tmp_path, corpus):
+    from core.audio.probe import compare_encoders
+    from core.audio.train import train_music
+
+    m = train_music(corpus, tmp_path / "ck", preset="tiny", steps=6, progress=False)
+    assert (tmp_path / "ck" / "music.safetensors").exists() and (tmp_path / "ck" / "music_metrics.json").exists()
+    assert np.isfinite(m["val_recon"]) and m["steps"] == 6
+    enc = make_encoder("vqpae", tmp_path / "ck")
+    assert enc.dim == m["dim"]
+    res = compare_encoders(corpus, tmp_path / "ck")
+    for k in ("librosa", "vqpae"):
+        r = res[k]
+        assert 0 <= r["phase_err"] <= 0.5 and 0 <= r["tempo_within_4pct"] <= 1 and r["n_test_frames"] > 0
+    assert res["librosa"]["phase_err"] < 0.2  # the baseline reads the beat of a click track
+
+
+def test_cli_features_and_probe(tmp_path, corpus, capsys):
+    import soundfile as sf
+
+    from discoforcing.cli import main
+
+    x, _ = click_track(100.0, 3.0)
+    sf.write(tmp_path / "a.wav", x, 44100)  # declared 44.1 kHz: 1.5 s, resampled on entry
+    out = tmp_path / "f.npy"
+    assert main(["music", "features", "--audio", str(tmp_path / "a.wav"), "--out", str(out)]) == 0
+    f = np.load(out)
+    assert f.shape[1] == 38 and f.shape[0] == 45
+    assert main(["music", "features", "--audio", str(tmp_path / "a.wav"), "--encoder", "vqpae",
+                 "--out", str(out), "--json"]) == 0
+    assert np.load(out).shape[1] == 64
+    (tmp_path / "bad.wav").write_text("hello")
+    assert main(["music", "features", "--audio", str(tmp_path / "bad.wav"), "--out", str(out)]) == 2
+    capsys.readouterr()
+    assert main(["music", "probe", "--data", str(corpus), "--encoder", "librosa", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["librosa"]["dim"] == 38
