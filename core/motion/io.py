@@ -1,7 +1,9 @@
 """Motion files: the ``.npz`` schema of DESIGN.md (write, read, validate)."""
 from __future__ import annotations
 
+import io
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -71,8 +73,10 @@ def validate(data: dict[str, Any], name: str = "motion") -> None:
         raise MotionFileError(f"{name}: the clip has no frames")
 
 
-def save_motion(path: str | Path, motion: Motion) -> Path:
-    """Write ``motion`` as a DESIGN.md ``.npz``; returns the path."""
+def save_motion(path: str | Path, motion: Motion, extras: dict[str, Any] | None = None) -> Path:
+    """Write ``motion`` as a DESIGN.md ``.npz`` (plus ``extras``, e.g. per-frame annotations);
+    returns the path. The bytes depend only on the content (fixed zip timestamps), so the
+    same clip always writes the same file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     data: dict[str, Any] = {
@@ -93,9 +97,25 @@ def save_motion(path: str | Path, motion: Motion) -> Path:
             data[key] = np.asarray(v, dtype=np.int64)
     if motion.silence is not None:
         data["silence"] = np.asarray(motion.silence, dtype=np.int64).reshape(-1, 2)
-    with open(path, "wb") as fh:  # np.savez would append .npz to other suffixes
-        np.savez(fh, **data)
+    for k, v in (extras or {}).items():
+        if k in data:
+            raise ValueError(f"extra key '{k}' collides with the motion schema")
+        data[k] = np.asarray(v)
+    path.write_bytes(_npz_bytes(data))
     return path
+
+
+def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    """An uncompressed .npz with fixed timestamps (np.savez stamps the current time)."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_STORED) as zf:
+        for k, v in arrays.items():
+            info = zipfile.ZipInfo(k + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.external_attr = 0o644 << 16
+            b = io.BytesIO()
+            np.lib.format.write_array(b, np.asanyarray(v), allow_pickle=False)
+            zf.writestr(info, b.getvalue())
+    return buf.getvalue()
 
 
 def load_motion(path: str | Path) -> Motion:

@@ -1,0 +1,184 @@
+"""Training data: clips of a corpus directory (index.json, see docs/CONVENTIONS.md).
+
+- ``load_corpus(data_dir, splits)`` -> list of ``Clip`` (272-D features, audio path).
+- ``FrameCrops``: random crops of normalized 272-D features (VAE training).
+- ``LatentCrops``: per clip normalized VAE latents + per-frame music features c_t, random
+  crops of ``max_tokens`` (diffusion-forcing and AR training).
+- ``music_features(...)``: c_t for every clip, computed ONCE with the music encoder's
+  ``encode_offline`` on the clip audio and cached to ``<cache_dir>/<encoder>-<hash>/<clip>.npy``
+  where the hash covers the encoder checkpoint files (a retrained encoder never hits a stale cache).
+
+Crops are drawn with an explicit ``torch.Generator``: a clip with probability proportional to
+its number of crop positions, then a uniform start. Sharding under DDP is done by giving each
+rank its own generator stream.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+import torch
+
+from core.motion.io import load_motion
+
+SR = 22050
+HOP = 735
+
+
+@dataclass
+class Clip:
+    id: str
+    split: str
+    features: np.ndarray  # (T, 272) unnormalized
+    audio: Path | None  # absolute path or None
+    style: str = ""
+
+
+def load_corpus(data_dir: str | Path, splits: Sequence[str] | None = ("train",)) -> list[Clip]:
+    """Read ``index.json`` and the motion files of the clips whose split is in ``splits``
+    (None = all). Raises FileNotFoundError / ValueError with a clear message."""
+    data_dir = Path(data_dir)
+    idx = data_dir / "index.json"
+    if not data_dir.is_dir():
+        raise FileNotFoundError(f"{data_dir}: no such corpus directory")
+    if not idx.exists():
+        raise FileNotFoundError(f"{data_dir}: no index.json (not a corpus directory; make one with `discoforcing data synth`)")
+    try:
+        index = json.loads(idx.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{idx}: not valid JSON ({e})") from e
+    entries = index.get("clips", [])
+    if not entries:
+        raise ValueError(f"{data_dir}: index.json lists no clips")
+    clips = []
+    for e in entries:
+        if splits is not None and e.get("split", "train") not in splits:
+            continue
+        m = load_motion(data_dir / e["motion"])
+        audio = e.get("audio")
+        audio_path = None
+        if audio:
+            audio_path = Path(audio) if Path(audio).is_absolute() else data_dir / audio
+        clips.append(Clip(str(e["id"]), e.get("split", "train"), np.asarray(m.features, np.float32), audio_path, e.get("style", "")))
+    if not clips:
+        raise ValueError(f"{data_dir}: no clips in split(s) {list(splits or [])} ({len(entries)} clips in other splits)")
+    return clips
+
+
+class _Crops:
+    """Random fixed-length crops from a list of per-clip (T_i, ...) arrays sharing T per clip."""
+
+    def __init__(self, arrays: list[list[np.ndarray]], length: int, what: str):
+        keep = [a for a in arrays if a[0].shape[0] >= length]
+        if not keep:
+            longest = max((a[0].shape[0] for a in arrays), default=0)
+            raise ValueError(f"no clip is long enough for crops of {length} frames ({what}; longest has {longest})")
+        self.length = length
+        self.arrays = [[torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32)) for x in a] for a in keep]
+        n = torch.tensor([a[0].shape[0] - length + 1 for a in keep], dtype=torch.float64)
+        self.weights = n / n.sum()
+        self.n_positions = n.long()
+
+    def sample(self, batch: int, generator: torch.Generator | None = None) -> list[torch.Tensor]:
+        ci = torch.multinomial(self.weights, batch, replacement=True, generator=generator)
+        u = torch.rand(batch, generator=generator, dtype=torch.float64)
+        out: list[list[torch.Tensor]] = [[] for _ in self.arrays[0]]
+        for i, uu in zip(ci.tolist(), u.tolist()):
+            s = min(int(uu * int(self.n_positions[i])), int(self.n_positions[i]) - 1)
+            for j, x in enumerate(self.arrays[i]):
+                out[j].append(x[s : s + self.length])
+        return [torch.stack(o) for o in out]
+
+
+class FrameCrops(_Crops):
+    """Crops (B, L, 272) of normalized features: ``FrameCrops(clips, normalizer, L).sample(B, g)``."""
+
+    def __init__(self, clips: list[Clip], normalizer, length: int):
+        super().__init__([[normalizer.normalize(c.features)] for c in clips], length, "VAE frames")
+
+    def sample(self, batch, generator=None) -> torch.Tensor:  # type: ignore[override]
+        return super().sample(batch, generator)[0]
+
+
+class LatentCrops(_Crops):
+    """Crops ``(z (B, N, Dz), c (B, N, Dc))`` of normalized latents and raw music features."""
+
+    def __init__(self, latents: list[np.ndarray], music: list[np.ndarray], length: int):
+        pairs = []
+        for z, c in zip(latents, music):
+            T = min(len(z), len(c))
+            pairs.append([z[:T], c[:T]])
+        super().__init__(pairs, length, "latents")
+
+    def sample(self, batch, generator=None) -> tuple[torch.Tensor, torch.Tensor]:  # type: ignore[override]
+        z, c = super().sample(batch, generator)
+        return z, c
+
+
+def load_audio(path: Path | None, n_frames: int) -> np.ndarray:
+    """Mono float32 at 22050 Hz; a missing audio file is silence of the clip's length."""
+    if path is None:
+        return np.zeros(n_frames * HOP, np.float32)
+    import soundfile as sf
+
+    if not Path(path).exists():
+        raise FileNotFoundError(f"{path}: audio file of a clip is missing")
+    a, sr = sf.read(str(path), dtype="float32", always_2d=True)
+    a = a.mean(1)
+    if sr != SR:
+        import librosa
+
+        a = librosa.resample(a, orig_sr=sr, target_sr=SR).astype(np.float32)
+    return a
+
+
+def checkpoint_hash(checkpoint_dir: str | Path | None, kind: str) -> str:
+    """Short hash of the music encoder kind + its checkpoint files (music.safetensors/json)."""
+    h = hashlib.sha1(kind.encode())
+    if checkpoint_dir is not None:
+        for name in ("music.json", "music.safetensors"):
+            p = Path(checkpoint_dir) / name
+            if p.exists():
+                h.update(p.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def music_features(clips: list[Clip], encode_offline: Callable[[np.ndarray], np.ndarray], kind: str,
+                   checkpoint_dir: str | Path | None, cache_dir: str | Path | None) -> list[np.ndarray]:
+    """Per clip (T_i, Dc) float32 music features, computed once and cached as .npy."""
+    sub = Path(cache_dir) / f"{kind}-{checkpoint_hash(checkpoint_dir, kind)}" if cache_dir is not None else None
+    if sub is not None:
+        sub.mkdir(parents=True, exist_ok=True)
+    out = []
+    for c in clips:
+        tag = ""
+        if c.audio is not None and Path(c.audio).exists():
+            st = Path(c.audio).stat()
+            tag = hashlib.sha1(f"{c.audio}:{st.st_size}:{st.st_mtime_ns}".encode()).hexdigest()[:8]
+        f = sub / f"{c.id}-{tag or 'silence'}.npy" if sub is not None else None
+        if f is not None and f.exists():
+            out.append(np.load(f))
+            continue
+        feats = np.asarray(encode_offline(load_audio(c.audio, len(c.features))), np.float32)
+        if feats.ndim != 2:
+            raise ValueError(f"music encoder '{kind}' returned shape {feats.shape} for clip {c.id}, expected (T, D)")
+        if f is not None:
+            np.save(f, feats)
+        out.append(feats)
+    return out
+
+
+@torch.no_grad()
+def encode_latents(vae, clips: list[Clip], normalizer, device="cpu") -> list[np.ndarray]:
+    """VAE mu for every clip (unnormalized latents), (T_i, Dz) float32."""
+    vae.eval()
+    out = []
+    for c in clips:
+        m = torch.from_numpy(normalizer.normalize(c.features).astype(np.float32))[None].to(device)
+        mu, _ = vae.encode(m)
+        out.append(mu[0].cpu().numpy())
+    return out

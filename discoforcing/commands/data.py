@@ -1,0 +1,110 @@
+"""``discoforcing data``: the dance corpus (synthesize, import, check, draw, demo set)."""
+from __future__ import annotations
+
+import argparse
+import json
+
+from discoforcing.commands._util import emit
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("data", help="make, import and check dance corpora")
+    sub = p.add_subparsers(dest="data_command", required=True)
+
+    s = sub.add_parser("synth", help="synthesize a corpus: music + choreographed dancers")
+    s.add_argument("--out", required=True)
+    s.add_argument("--minutes", type=float, required=True, help="minutes of motion to make")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--jobs", type=int, default=1)
+    s.add_argument("--dancers", type=int, default=1, help="dancers per track")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=_synth)
+
+    for name, fn in (("import-aist", "import_aist"), ("import-finedance", "import_finedance")):
+        i = sub.add_parser(name, help=f"import {name.split('-')[1].upper()} into the corpus format")
+        i.add_argument("--src", required=True)
+        i.add_argument("--out", required=True)
+        i.add_argument("--json", action="store_true")
+        i.set_defaults(func=_importer(fn))
+
+    r = sub.add_parser("report", help="quality checks of a corpus (beats, BAS, stillness, feet)")
+    r.add_argument("--data", required=True)
+    r.add_argument("--max-clips", type=int, default=None)
+    r.add_argument("--beat-tracks", type=int, default=None, help="beat-track at most this many audio files")
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(func=_report)
+
+    h = sub.add_parser("sheet", help="contact sheets (PNG) of poses over a few beats, one per style")
+    h.add_argument("--data", required=True)
+    h.add_argument("--out", required=True)
+    h.add_argument("--beats", type=int, default=8)
+    h.add_argument("--json", action="store_true")
+    h.set_defaults(func=_sheet)
+
+    d = sub.add_parser("demo", help="regenerate the demo tracks (assets/demo)")
+    d.add_argument("--out", default="assets/demo")
+    d.add_argument("--format", choices=("ogg", "wav"), default="ogg")
+    d.add_argument("--json", action="store_true")
+    d.set_defaults(func=_demo)
+
+    c = sub.add_parser("choreograph", help="dance to a real audio file (librosa analysis)")
+    c.add_argument("--audio", required=True)
+    c.add_argument("--out", required=True)
+    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--json", action="store_true")
+    c.set_defaults(func=_choreograph)
+
+
+def _synth(args: argparse.Namespace) -> int:
+    from core.data.corpus import synth_corpus
+
+    emit(synth_corpus(args.out, args.minutes, args.seed, jobs=args.jobs, dancers=args.dancers), args.json)
+    return 0
+
+
+def _importer(fn_name: str):
+    def run(args: argparse.Namespace) -> int:
+        from core.data import importers  # written by the importers' owner
+
+        emit(getattr(importers, fn_name)(args.src, args.out), args.json)
+        return 0
+
+    return run
+
+
+def _report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from core.data.quality import quality_report
+
+    if not (Path(args.data) / "index.json").exists():
+        raise FileNotFoundError(f"{args.data}: no index.json (not a corpus directory)")
+    rep = quality_report(args.data, max_clips=args.max_clips, beat_tracks=args.beat_tracks)
+    if args.json:
+        emit(rep, True)
+    else:
+        print(json.dumps(rep, indent=1))
+    return 0
+
+
+def _sheet(args: argparse.Namespace) -> int:
+    from core.data.sheet import corpus_sheets
+
+    emit(corpus_sheets(args.data, args.out, n_beats=args.beats), args.json)
+    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from core.data.corpus import make_demo_set
+
+    emit(make_demo_set(args.out, fmt=args.format), args.json)
+    return 0
+
+
+def _choreograph(args: argparse.Namespace) -> int:
+    from core.data.choreo import choreograph_file
+
+    rep = choreograph_file(args.audio, args.out, seed=args.seed)
+    rep.pop("choreography", None)
+    emit(rep, args.json)
+    return 0 if rep["status"] == "ok" else 1
