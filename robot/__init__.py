@@ -10,11 +10,13 @@ Public API (import from the submodules):
 - ``robot.retarget``: ``Retargeter(offsets=...)``, ``.step(joints, rotations) -> qpos (36,)``,
   ``.last`` (``FrameInfo`` flags and residuals), ``RetargetConfig``.
 - ``robot.resample``: ``StreamingResampler.push(q30) -> [q50, ...]``, ``resample_offline``.
-- ``robot.sim``: ``G1Sim(mode)``, ``.step(ref_qpos)``, ``Policy``, ``PDReferencePolicy``,
-  ``GravityCompPDPolicy``.
+- ``robot.sim``: ``G1Sim(mode)``, ``.step(ref_qpos)``, ``.delay_s``, ``Policy``, ``Action``,
+  ``InverseDynamicsPolicy`` (default, ``"id"``), ``PDReferencePolicy`` (``"pd"``),
+  ``GravityCompPDPolicy``, ``POLICIES``, ``DEFAULT_POLICY``.
 - ``robot.metrics``: ``RobotMetrics`` (definitions in its docstring).
 - ``robot.run``: ``retarget_motion(motion)``, ``run_robot(motion, mode) -> RobotResult``,
-  ``LiveRobot``.
+  ``simulate_reference(ref, mode)``, ``LiveRobot``.
 - ``robot.visual``: ``g1_visual_meshes()``, ``body_poses_yup(data)``, ``G1Poser``.
-- ``robot.bench``: ``bench_robot(seconds) -> dict``; ``robot.synthetic``: ``dance_motion``.
+- ``robot.bench``: ``bench_robot(seconds) -> dict``, ``compare_trackers``; ``robot.synthetic``: ``dance_motion``.
+- ``robot.report``: ``robot_report(corpus, split, out_dir)`` (``discoforcing robot report``).
 """

@@ -11,11 +11,25 @@ Definitions (all honest about what they measure):
 - ``foot_slip_m``: total horizontal distance (both feet summed) that a foot moves between two
   consecutive 50 Hz samples while it is in contact in both (contact = its lowest collision
   point within 2 cm of the floor); ``foot_slip_m_per_s`` divides by the clip length.
-- ``self_collisions``: contacts between robot geoms of non-adjacent bodies (neither is the
-  other's parent), summed over 50 Hz samples.
+- ``self_collisions``: contacts between robot collision geoms of two different robot bodies,
+  summed over 50 Hz samples (a contact sample = one MuJoCo contact in one sample). MuJoCo
+  never generates contacts between a body and its parent, nor for the XML's ``<exclude>``
+  pairs (elbow/wrist-pitch, pelvis/hip-roll: joint neighbours whose capsules overlap by
+  construction), so every counted contact is a real overlap of the capsule model; the
+  adjacent-pair filter here only re-states MuJoCo's. ``self_collision_samples``: samples
+  with at least one; ``self_collision_depth_max_m``: deepest overlap; ``self_collision_pairs``:
+  counts per geom pair. ``reference_self_collisions`` (physics): the same count on the
+  reference pose itself at each sample, so the rest (``self_collisions`` minus it, roughly)
+  comes from the tracking error, not from the retargeted motion.
 - ``penetration_max_m``: deepest point of robot collision geometry below the floor.
 - ``harness_force_n_mean``: mean magnitude of the pelvis weld's constraint force (N) over
-  control steps with the harness on (read from ``data.efc_force``); 0 when it is off.
+  control steps with the harness on (read from ``data.efc_force``); 0 when it is off. It
+  counts push and pull alike (the weld also pushes down when the legs over-extend).
+  ``harness_lift_n_mean``: the signed mean of the vertical force the weld applies to the
+  robot (> 0 holds it up); ``harness_weight_share`` = that / the robot's weight (327 N),
+  i.e. the share of the weight the harness carried on average. ``harness_moment_nm_mean``:
+  mean magnitude of the weld's moment on the pelvis (balance help: the centre of mass
+  outside the support, a tilt the feet cannot hold).
 - ``falls``: see ``robot.sim`` (the pelvis dropping below ``FALL_HEIGHT_FRACTION`` of the
   reference pelvis height, or the torso tilting past 60 degrees); ``instabilities``: resets
   after NaN / huge accelerations / MuJoCo warnings.
@@ -45,13 +59,20 @@ class RobotMetrics:
     penetration_max_m: float = 0.0
     harness_force_sum: float = 0.0
     harness_steps: int = 0
+    harness_lift_sum: float = 0.0
+    harness_moment_sum: float = 0.0
     falls: int = 0
     instabilities: int = 0
     n_samples: int = 0
     sample_dt: float = 0.02
+    weight_n: float = 0.0  # the robot's weight (N), for harness_weight_share
     _at_limit: np.ndarray | None = None
     _feet_prev: np.ndarray | None = None
     _contact_prev: np.ndarray | None = None
+    self_collision_samples: int = 0
+    self_collision_depth_max_m: float = 0.0
+    reference_self_collisions: int = 0
+    self_collision_pairs: dict[str, int] = field(default_factory=dict)
     events: list[str] = field(default_factory=list)
 
     def control(self, q: np.ndarray, q_ref: np.ndarray, tau_asked: np.ndarray, tau_limit: np.ndarray) -> None:
@@ -61,13 +82,17 @@ class RobotMetrics:
         self.sat_count += int(np.count_nonzero(np.abs(tau_asked) >= tau_limit))
         self.sat_total += len(tau_limit)
 
-    def harness(self, force_n: float) -> None:
+    def harness(self, force_n: float, lift_n: float = 0.0, moment_nm: float = 0.0) -> None:
         self.harness_force_sum += force_n
+        self.harness_lift_sum += lift_n
+        self.harness_moment_sum += moment_nm
         self.harness_steps += 1
 
     def sample(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray, feet_xy: np.ndarray,
-               feet_low: np.ndarray, self_contacts: int, lowest: float) -> None:
-        """One 50 Hz sample of the robot state (both modes)."""
+               feet_low: np.ndarray, self_contacts: int | list[tuple[str, str, float]], lowest: float,
+               reference_contacts: list[tuple[str, str, float]] | None = None) -> None:
+        """One 50 Hz sample of the robot state (both modes). ``self_contacts``: a count, or
+        the list of (geom, geom, depth m) from ``robot.metrics.self_contacts``."""
         self.n_samples += 1
         at = (q <= lower + LIMIT_MARGIN_RAD) | (q >= upper - LIMIT_MARGIN_RAD)
         prev = np.zeros_like(at) if self._at_limit is None else self._at_limit
@@ -80,7 +105,18 @@ class RobotMetrics:
             self.foot_slip_m += float(step[both].sum())
         self._feet_prev = feet_xy.copy()
         self._contact_prev = contact
-        self.self_collisions += int(self_contacts)
+        if isinstance(self_contacts, (int, np.integer)):
+            n = int(self_contacts)
+        else:
+            n = len(self_contacts)
+            for a, b, depth in self_contacts:
+                key = f"{a}|{b}"
+                self.self_collision_pairs[key] = self.self_collision_pairs.get(key, 0) + 1
+                self.self_collision_depth_max_m = max(self.self_collision_depth_max_m, float(depth))
+        self.self_collisions += n
+        self.self_collision_samples += int(n > 0)
+        if reference_contacts is not None:
+            self.reference_self_collisions += len(reference_contacts)
         self.penetration_max_m = max(self.penetration_max_m, -lowest)
 
     def break_continuity(self) -> None:
@@ -97,8 +133,16 @@ class RobotMetrics:
             "foot_slip_m": float(self.foot_slip_m),
             "foot_slip_m_per_s": float(self.foot_slip_m / seconds) if seconds else 0.0,
             "self_collisions": int(self.self_collisions),
+            "self_collision_samples": int(self.self_collision_samples),
+            "self_collision_depth_max_m": float(self.self_collision_depth_max_m),
+            "reference_self_collisions": int(self.reference_self_collisions),
+            "self_collision_pairs": dict(sorted(self.self_collision_pairs.items(), key=lambda kv: -kv[1])),
             "penetration_max_m": float(self.penetration_max_m),
             "harness_force_n_mean": self.harness_force_sum / self.harness_steps if self.harness_steps else 0.0,
+            "harness_lift_n_mean": self.harness_lift_sum / self.harness_steps if self.harness_steps else 0.0,
+            "harness_weight_share": (self.harness_lift_sum / self.harness_steps / self.weight_n
+                                     if self.harness_steps and self.weight_n else 0.0),
+            "harness_moment_nm_mean": self.harness_moment_sum / self.harness_steps if self.harness_steps else 0.0,
             "falls": int(self.falls),
             "instabilities": int(self.instabilities),
             "seconds": float(seconds),
@@ -110,9 +154,10 @@ def adjacent_body_pairs(m: mujoco.MjModel) -> set[tuple[int, int]]:
     return {tuple(sorted((b, int(m.body_parentid[b])))) for b in range(1, m.nbody)}
 
 
-def count_self_contacts(m: mujoco.MjModel, d: mujoco.MjData, adjacent: set[tuple[int, int]]) -> int:
-    """Contacts in ``d`` between geoms of two different, non-adjacent robot bodies."""
-    n = 0
+def self_contacts(m: mujoco.MjModel, d: mujoco.MjData, adjacent: set[tuple[int, int]]) -> list[tuple[str, str, float]]:
+    """Contacts in ``d`` between geoms of two different, non-adjacent robot bodies, as
+    (geom name, geom name, overlap depth m) with the names in a stable order."""
+    out = []
     for i in range(d.ncon):
         c = d.contact[i]
         b1, b2 = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
@@ -120,5 +165,11 @@ def count_self_contacts(m: mujoco.MjModel, d: mujoco.MjData, adjacent: set[tuple
             continue
         if tuple(sorted((b1, b2))) in adjacent:
             continue
-        n += 1
-    return n
+        a, b = sorted((m.geom(c.geom1).name, m.geom(c.geom2).name))
+        out.append((a, b, float(-c.dist)))
+    return out
+
+
+def count_self_contacts(m: mujoco.MjModel, d: mujoco.MjData, adjacent: set[tuple[int, int]]) -> int:
+    """Contacts in ``d`` between geoms of two different, non-adjacent robot bodies."""
+    return len(self_contacts(m, d, adjacent))

@@ -20,7 +20,7 @@ from core.motion.io import Motion
 from robot.model import JOINT_NAMES
 from robot.resample import StreamingResampler, resample_offline
 from robot.retarget import RetargetConfig, Retargeter
-from robot.sim import MODES, REF_HZ, G1Sim, Policy
+from robot.sim import MODES, POLICIES, REF_HZ, G1Sim, Policy
 from robot.visual import body_poses_yup
 
 
@@ -78,21 +78,40 @@ class RobotResult:
     log: list[str] = field(default_factory=list)
 
 
+def simulate_reference(ref: np.ndarray, mode: str = "physics", *, harness: bool = True, policy: Policy | None = None,
+                       sim: G1Sim | None = None) -> tuple[np.ndarray, dict[str, Any], list[str], dict[str, np.ndarray]]:
+    """Play a 50 Hz reference (N, 36) in ``mode``; returns the robot's qpos (N, 36) aligned with
+    the reference (physics tracks one sample late, ``G1Sim.delay_s``: the clip is padded with
+    its last sample and the output shifted back), the sim's metrics, its log and per-sample
+    traces (``harness_force_n``, ``harness_lift_n``, aligned like qpos)."""
+    sim = sim or G1Sim(mode, policy=policy, harness=harness)
+    lag = int(round(sim.delay_s * REF_HZ))
+    out = np.empty_like(ref)
+    force = np.zeros(len(ref))
+    lift = np.zeros(len(ref))
+    for k in range(len(ref) + lag):
+        info = sim.step(ref[min(k, len(ref) - 1)])
+        if k >= lag:
+            out[k - lag] = sim.data.qpos
+            force[k - lag] = info.harness_force_n
+            lift[k - lag] = info.harness_lift_n
+    policy_name = next((k for k, v in POLICIES.items() if type(sim.policy) is v), type(sim.policy).__name__)
+    metrics = {"mode": mode, "policy": policy_name if mode == "physics" else None, "harness": bool(harness and mode == "physics"),
+               "sim_delay_s": sim.delay_s, "sim_rtf": sim.rtf, **sim.metrics.summary()}
+    return out, metrics, list(sim.log), {"harness_force_n": force, "harness_lift_n": lift}
+
+
 def run_robot(motion: Motion, mode: str = "physics", *, harness: bool = True, policy: Policy | None = None,
               config: RetargetConfig | None = None) -> RobotResult:
-    """Retarget ``motion``, resample to 50 Hz and play it in ``mode`` (kinematic|physics)."""
+    """Retarget ``motion``, resample to 50 Hz and play it in ``mode`` (kinematic|physics).
+    ``policy=None``: the default tracker (``robot.sim.DEFAULT_POLICY``, inverse dynamics + PD)."""
     if mode not in ("kinematic", "physics"):
         raise ValueError(f"mode must be 'kinematic' or 'physics', got {mode!r}")
     qpos30, stats = retarget_motion(motion, config)
     ref = resample_offline(qpos30, int(motion.fps), REF_HZ)
-    sim = G1Sim(mode, policy=policy, harness=harness)
-    out = np.empty_like(ref)
-    for k, q in enumerate(ref):
-        sim.step(q)
-        out[k] = sim.data.qpos
-    metrics = {**stats, "mode": mode, "harness": bool(harness and mode == "physics"),
-               "sim_rtf": sim.rtf, **sim.metrics.summary()}
-    return RobotResult(qpos=out, reference=ref, joint_names=JOINT_NAMES, fps=REF_HZ, metrics=metrics, log=list(sim.log))
+    out, sim_metrics, log, _ = simulate_reference(ref, mode, harness=harness, policy=policy)
+    metrics = {**stats, **sim_metrics}
+    return RobotResult(qpos=out, reference=ref, joint_names=JOINT_NAMES, fps=REF_HZ, metrics=metrics, log=log)
 
 
 class LiveRobot:
@@ -251,6 +270,7 @@ class LiveRobot:
         sm = np.asarray(self._sim_ms) if self._sim_ms else np.zeros(1)
         return {
             "mode": self._mode,
+            "sim_delay_s": self.sim.delay_s,
             "ik_ms_p50": float(np.median(ik)),
             "sim_ms_p50": float(np.median(sm)),
             "sim_rtf": self.sim.rtf,

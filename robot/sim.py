@@ -4,31 +4,43 @@ Modes:
 
 - ``kinematic``: the reference is played as ``qpos`` (``mj_forward``); contacts, floor
   penetration, self-collisions and joint limits are checked, nothing is simulated.
-- ``physics``: a ``Policy`` turns (observation, reference) into joint position targets at
-  50 Hz; a PD loop at 200 Hz turns them into torques, ``kp = armature (2 pi 10 Hz)^2``,
-  ``kd = 2 zeta armature omega`` (zeta = 2), clipped at the motors' torque limits. With
+- ``physics``: a ``Policy`` turns (observation, reference) into joint position targets and,
+  optionally, a feedforward torque (``Action``) at 50 Hz; a loop at 200 Hz applies
+  ``tau = tau_ff + kp (q* - q) + kd (qd_ref - qd)``, ``kp = armature (2 pi 10 Hz)^2``,
+  ``kd = 2 zeta armature omega`` (zeta = 2), clipped at the motors' torque limits. The default
+  policy (``DEFAULT_POLICY = "id"``, ``InverseDynamicsPolicy``) is computed-torque style: the
+  reference's inverse dynamics with the feet on the floor gives ``tau_ff``; ``"pd"`` (plain PD
+  on the reference, ``tau_ff = 0``) and ``"pd_gravity"`` stay available. With
   ``harness=True`` (default) a mocap body follows the reference root and a stiff weld
   (solref 0.02 1) holds the pelvis to it: under PD alone a free G1 falls within seconds.
-  The weld's constraint force is read from ``data.efc_force`` and logged.
+  The weld's force and moment are read from ``data.efc_force`` and logged: the harness is the
+  measure of how much help the motion needed.
+- In physics the reference is first made consistent with the floor (a reference foot within
+  1 cm of the floor is put exactly on it by shifting the root height, ``_contact_reference``),
+  and by default (``lookahead=1``) the robot tracks the reference one 50 Hz sample late
+  (``delay_s`` = 20 ms) so that velocity and acceleration are central differences, not
+  lagging backward ones.
 
 Instability (non-finite state, |qacc| > 1e6, or a MuJoCo warning such as bad qacc) resets
 the robot to the reference and is logged. A *fall* is the pelvis dropping below
 ``FALL_HEIGHT_FRACTION`` of the reference pelvis height, or the torso tilting more than 60
 degrees from vertical; it is counted once and the robot is reset to the reference. With
-the harness on, a fall means the PD torques plus the harness could not hold the pose (rare
-by construction; read ``harness_force_n_mean`` for how much the harness carried); with it
-off, falls are real falls.
+the harness on, a fall means the torques plus the harness could not hold the pose (rare
+by construction; read ``harness_weight_share`` / ``harness_moment_nm_mean`` for how much the
+harness carried); with it off, falls are real falls.
 """
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Protocol
 
 import mujoco
 import numpy as np
+from scipy.optimize import nnls
 
-from robot.metrics import RobotMetrics, adjacent_body_pairs, count_self_contacts
+from robot.metrics import RobotMetrics, adjacent_body_pairs, self_contacts
 from robot.model import G1, load_g1
 
 MODES = ("off", "kinematic", "physics")
@@ -36,6 +48,11 @@ REF_HZ = 50
 FALL_HEIGHT_FRACTION = 0.6
 FALL_TILT_COS = 0.5  # cos 60 deg
 QACC_MAX = 1e6
+# Physics mode (see ``G1Sim._contact_reference``): a reference foot within CONTACT_SNAP_M of
+# the floor is snapped to PRESS_M below it (root height shifted), so the harness target is
+# consistent with the contact and the legs, not the weld, carry the weight.
+PRESS_M = 0.0
+CONTACT_SNAP_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -53,14 +70,25 @@ class Reference:
 
     qpos: np.ndarray  # (36,)
     qvel: np.ndarray  # (35,) backward finite difference of the reference
+    qacc: np.ndarray | None = None  # (35,) backward difference of qvel (causal; lags ~1 sample)
+
+
+@dataclass(frozen=True)
+class Action:
+    """What a policy may return instead of bare targets: PD targets plus a feedforward torque
+    (29, Nm, MuJoCo joint order) added to the PD torque at every 200 Hz control step."""
+
+    q_target: np.ndarray  # (29,)
+    tau_ff: np.ndarray  # (29,)
 
 
 class Policy(Protocol):
-    """Maps (observation, reference) to 29 joint position targets (rad), at 50 Hz."""
+    """Maps (observation, reference) to 29 joint position targets (rad), or an ``Action``
+    (targets + feedforward torque), at 50 Hz."""
 
     def reset(self, qpos: np.ndarray) -> None: ...
 
-    def act(self, obs: Observation, reference: Reference) -> np.ndarray: ...
+    def act(self, obs: Observation, reference: Reference) -> np.ndarray | Action: ...
 
 
 class PDReferencePolicy:
@@ -95,30 +123,115 @@ class GravityCompPDPolicy:
         return reference.qpos[7:] + d.qfrc_bias[g.dof_adr] / g.kp
 
 
-POLICIES = {"pd": PDReferencePolicy, "pd_gravity": GravityCompPDPolicy}
+# Sole points (ball and heel, inner and outer edge) in the ankle-roll link frame: the bottom of
+# the foot capsules (centre z -0.025, radius 0.01).
+SOLE_POINTS = np.array([[0.12, 0.026, -0.035], [0.12, -0.026, -0.035], [-0.05, 0.02, -0.035], [-0.05, -0.02, -0.035]])
+SUPPORT_HEIGHT_M = 0.01  # a reference sole point this close to the floor may push on it
+
+
+class InverseDynamicsPolicy:
+    """Computed-torque tracking: PD on the error plus the reference's inverse dynamics.
+
+    At each 50 Hz sample, ``mj_inverse`` (contacts and the harness off) on the reference
+    ``qpos``, ``qvel``, ``qacc`` gives the generalized force ``f`` (35) that realizes the
+    reference motion. Its 6 root rows cannot come from the motors: they are distributed over
+    the reference's sole points within ``SUPPORT_HEIGHT_M`` of the floor (4 per foot), as
+    forces in a linearized friction cone (4 edges, ``mu``), by non-negative least squares
+    (``scipy.optimize.nnls``, small ridge). The joint torques are then
+    ``tau = f[6:] - sum_p J_p[:, 6:]^T F_p``, clipped at the torque limits; what the feet
+    cannot supply (``residual_n``: no support, outside the friction cone, flight) is left to
+    the harness. PD targets stay the reference angles.
+
+    ``acceleration=False`` drops the ``qacc`` term (gravity, Coriolis and contact only).
+    """
+
+    def __init__(self, g1: G1 | None = None, mu: float = 0.5, ridge: float = 1e-3, acceleration: bool = True):
+        self.g1 = load_g1(harness=False) if g1 is None else g1
+        m = self.g1.model
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        self._d = mujoco.MjData(m)
+        self._feet = [m.body(f"{s}_ankle_roll_link").id for s in ("left", "right")]
+        self.mu = float(mu)
+        self.ridge = float(ridge)
+        self.acceleration = acceleration
+        self._jac = np.zeros((3, m.nv))
+        # friction-cone edges (z up): n +- mu t1, n +- mu t2
+        self._edges = np.array([[mu, 0, 1], [-mu, 0, 1], [0, mu, 1], [0, -mu, 1]], dtype=np.float64).T  # (3, 4)
+        self.residual_n = 0.0  # root force the feet could not supply on the last sample (N)
+        self.support_points = 0
+        self.contact_force_n = 0.0  # total vertical force asked of the floor (N)
+
+    def reset(self, qpos: np.ndarray) -> None:
+        pass
+
+    def torques(self, reference: Reference) -> np.ndarray:
+        """Feedforward joint torques (29,) for one reference sample (unclipped)."""
+        m, d, g = self.g1.model, self._d, self.g1
+        d.qpos[:] = reference.qpos
+        d.qvel[:] = reference.qvel
+        d.qacc[:] = reference.qacc if (self.acceleration and reference.qacc is not None) else 0.0
+        mujoco.mj_inverse(m, d)
+        f = d.qfrc_inverse.copy()
+        cols, jts = [], []
+        for b in self._feet:
+            R = d.xmat[b].reshape(3, 3)
+            for p_local in SOLE_POINTS:
+                p = d.xpos[b] + R @ p_local
+                if p[2] > SUPPORT_HEIGHT_M:
+                    continue
+                mujoco.mj_jac(m, d, self._jac, None, p, b)
+                cols.append(self._jac[:, :6].T @ self._edges)  # (6, 4)
+                jts.append(self._jac[:, 6:].T @ self._edges)  # (29, 4)
+        self.support_points = len(cols)
+        if not cols:
+            self.residual_n = float(np.linalg.norm(f[:3]))
+            self.contact_force_n = 0.0
+            return f[g.dof_adr]
+        A = np.concatenate(cols, axis=1)
+        n = A.shape[1]
+        scale = max(1.0, float(np.abs(f[:6]).max()))
+        A_aug = np.vstack([A, np.sqrt(self.ridge) * np.eye(n)])
+        x, _ = nnls(A_aug / scale, np.concatenate([f[:6], np.zeros(n)]) / scale, maxiter=20 * n)
+        self.residual_n = float(np.linalg.norm((f[:6] - A @ x)[:3]))
+        self.contact_force_n = float(x.sum())  # each edge has unit normal component
+        tau = f[6:] - np.concatenate(jts, axis=1) @ x
+        # dof 6.. are the 29 joints in MuJoCo order (dof_adr == 6 + i)
+        return tau[g.dof_adr - 6]
+
+    def act(self, obs: Observation, reference: Reference) -> Action:
+        g = self.g1
+        tau = np.clip(self.torques(reference), -g.torque_limit, g.torque_limit)
+        return Action(reference.qpos[7:], tau)
+
+
+POLICIES = {"pd": PDReferencePolicy, "pd_gravity": GravityCompPDPolicy, "id": InverseDynamicsPolicy}
+DEFAULT_POLICY = "id"
 
 
 @dataclass
 class StepInfo:
     ms: float = 0.0
     reset: str = ""  # "", "instability", "fall"
-    harness_force_n: float = 0.0
+    harness_force_n: float = 0.0  # mean |weld force| over the step's control steps
+    harness_lift_n: float = 0.0  # mean upward weld force on the robot
 
 
 class G1Sim:
     """The G1 in MuJoCo; ``step(ref_qpos)`` advances 1/50 s in the current mode."""
 
     def __init__(self, mode: str = "physics", g1: G1 | None = None, policy: Policy | None = None,
-                 harness: bool = True, feedforward_velocity: bool = True):
+                 harness: bool = True, feedforward_velocity: bool = True, press_m: float = PRESS_M,
+                 lookahead: int = 1, contact_snap: bool = True):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         self.g1 = load_g1(harness=True) if g1 is None else g1
         self.model = self.g1.model
         self.data = mujoco.MjData(self.model)
         self.mode = mode
-        self.policy: Policy = PDReferencePolicy() if policy is None else policy
+        self.policy: Policy = POLICIES[DEFAULT_POLICY]() if policy is None else policy
         self.harness = harness
         self.feedforward_velocity = feedforward_velocity
+        self.press_m = float(press_m)
         m = self.model
         self.substeps = int(round(1.0 / REF_HZ / m.opt.timestep))  # 4 at 200 Hz
         self._act_joint = np.array([self.g1.joint_names.index(m.joint(m.actuator_trnid[a, 0]).name) for a in range(m.nu)])
@@ -130,8 +243,13 @@ class G1Sim:
         feet = ("left_ankle_roll_link", "right_ankle_roll_link")
         self._feet = np.array([m.body(n).id for n in feet])
         self._setup_geoms()
-        self.metrics = RobotMetrics(sample_dt=1.0 / REF_HZ)
-        self._ref_prev: np.ndarray | None = None
+        self.metrics = RobotMetrics(sample_dt=1.0 / REF_HZ, weight_n=float(mujoco.mj_getTotalmass(m) * -m.opt.gravity[2]))
+        self._dref = mujoco.MjData(m)  # scratch: kinematics and contacts of the reference itself
+        self._hist: deque[tuple[np.ndarray, list | None]] = deque(maxlen=3)  # newest last
+        if lookahead not in (0, 1):
+            raise ValueError(f"lookahead must be 0 or 1, got {lookahead!r}")
+        self.lookahead = int(lookahead)
+        self.contact_snap = bool(contact_snap)
         self._started = False
         self.log: list[str] = []
         self.wall_s = 0.0
@@ -148,19 +266,28 @@ class G1Sim:
         self._cg_h = np.where(m.geom_type[self._cg] == mujoco.mjtGeom.mjGEOM_CAPSULE, m.geom_size[self._cg, 1], 0.0)
         self._cg_body = m.geom_bodyid[self._cg]
 
-    def _geom_low(self) -> np.ndarray:
-        d = self.data
+    def _geom_low(self, d: mujoco.MjData | None = None) -> np.ndarray:
+        d = self.data if d is None else d
         return d.geom_xpos[self._cg, 2] - np.abs(d.geom_xmat[self._cg, 8]) * self._cg_h - self._cg_r
 
     def harness_force(self) -> float:
         """Magnitude (N) of the weld's constraint force in the current ``data``."""
+        return self.harness_wrench()[0]
+
+    def harness_wrench(self) -> tuple[float, float, float]:
+        """(|force| N, upward force on the robot N, |moment on the pelvis| Nm) of the weld in
+        the current ``data`` (the lift and moment from ``J^T f`` on the root dofs)."""
         d = self.data
         if self._eq_id < 0 or d.nefc == 0:
-            return 0.0
+            return 0.0, 0.0, 0.0
         rows = np.flatnonzero((d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (d.efc_id[: d.nefc] == self._eq_id))
         if len(rows) < 3:
-            return 0.0
-        return float(np.linalg.norm(d.efc_force[rows[:3]]))
+            return 0.0, 0.0, 0.0
+        f = np.zeros(d.nefc)
+        f[rows] = d.efc_force[rows]
+        qf = np.zeros(self.model.nv)
+        mujoco.mj_mulJacTVec(self.model, d, qf, f)
+        return float(np.linalg.norm(d.efc_force[rows[:3]])), float(qf[2]), float(np.linalg.norm(qf[3:6]))
 
     # --- control -----------------------------------------------------------------------
     def set_mode(self, mode: str) -> None:
@@ -173,7 +300,7 @@ class G1Sim:
     def reseat(self) -> None:
         """Put the robot back on the next reference sample it gets (e.g. after a pause)."""
         self._started = False
-        self._ref_prev = None
+        self._hist.clear()
 
     def reset(self, ref_qpos: np.ndarray) -> None:
         """Put the robot exactly on a reference pose, at rest."""
@@ -220,13 +347,14 @@ class G1Sim:
         ref = np.asarray(ref_qpos, dtype=np.float64)
         if self.mode == "off":
             return info
+        ref_contacts = None
+        if self.mode == "physics":
+            ref, ref_contacts = self._contact_reference(ref)
         if not self._started:
             self.reset(ref)
-            self._ref_prev = ref.copy()
-        ref_vel = np.zeros(self.model.nv)
-        if self._ref_prev is not None:
-            mujoco.mj_differentiatePos(self.model, ref_vel, 1.0 / REF_HZ, self._ref_prev, ref)
-        self._ref_prev = ref.copy()
+            self._hist.clear()
+        self._hist.append((ref, ref_contacts))
+        ref, ref_vel, ref_acc, ref_contacts = self._tracked()
         m, d, g = self.model, self.data, self.g1
         if self.mode == "kinematic":
             d.qpos[:] = ref
@@ -237,17 +365,25 @@ class G1Sim:
         else:
             self._set_harness(ref)
             obs = Observation(d.qpos.copy(), d.qvel.copy(), float(d.time))
-            target = np.asarray(self.policy.act(obs, Reference(ref, ref_vel)), dtype=np.float64)
+            action = self.policy.act(obs, Reference(ref, ref_vel, ref_acc))
+            if isinstance(action, Action):
+                target = np.asarray(action.q_target, dtype=np.float64)
+                tau_ff = np.asarray(action.tau_ff, dtype=np.float64)
+            else:
+                target, tau_ff = np.asarray(action, dtype=np.float64), np.zeros(29)
             if target.shape != (29,) or not np.all(np.isfinite(target)):
                 self.log.append(f"t={d.time:.2f}s policy returned a bad target; using the reference")
                 target = ref[7:]
+            if tau_ff.shape != (29,) or not np.all(np.isfinite(tau_ff)):
+                self.log.append(f"t={d.time:.2f}s policy returned a bad feedforward torque; using none")
+                tau_ff = np.zeros(29)
             qd_ref = ref_vel[6:] if self.feedforward_velocity else 0.0
             self._warn = {int(w): d.warning[int(w)].number for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)}
-            fsum = 0.0
+            fsum = lsum = 0.0
             for _ in range(self.substeps):
                 q = d.qpos[g.qpos_adr]
                 qd = d.qvel[g.dof_adr]
-                tau = g.kp * (target - q) + g.kd * (qd_ref - qd)
+                tau = tau_ff + g.kp * (target - q) + g.kd * (qd_ref - qd)
                 d.ctrl[:] = np.clip(tau, -g.torque_limit, g.torque_limit)[self._act_joint]
                 self.metrics.control(q, ref[7:], tau, g.torque_limit)
                 mujoco.mj_step(m, d)
@@ -261,10 +397,12 @@ class G1Sim:
                     info.reset = "instability"
                     break
                 if self.harness:
-                    f = self.harness_force()
+                    f, lift, moment = self.harness_wrench()
                     fsum += f
-                    self.metrics.harness(f)
+                    lsum += lift
+                    self.metrics.harness(f, lift, moment)
             info.harness_force_n = fsum / self.substeps
+            info.harness_lift_n = lsum / self.substeps
             self.sim_s += 1.0 / REF_HZ
             if not info.reset and self._fallen(ref):
                 self.metrics.falls += 1
@@ -273,17 +411,69 @@ class G1Sim:
                 self.metrics.events.append(msg)
                 self.reset(ref)
                 info.reset = "fall"
-        self._sample()
+        self._sample(ref_contacts)
         info.ms = (time.perf_counter() - t0) * 1e3
         self.wall_s += info.ms / 1e3
         return info
 
-    def _sample(self) -> None:
+    @property
+    def delay_s(self) -> float:
+        """How far the tracked reference lags the newest one given to ``step`` (physics with
+        ``lookahead=1``: one 50 Hz sample, 20 ms; otherwise 0)."""
+        return self.lookahead / REF_HZ if self.mode == "physics" else 0.0
+
+    def _tracked(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list | None]:
+        """The reference sample to track now, its velocity and acceleration (finite
+        differences at 50 Hz; the history is padded by repeating its oldest sample).
+
+        Kinematic mode, or ``lookahead=0``: the newest sample, backward differences (velocity
+        lags half a sample, acceleration one). Physics with ``lookahead=1`` (default): the
+        previous sample, central differences (no lag, second-order accurate) -- the robot
+        follows the reference 20 ms late instead of tracking a lagging derivative."""
+        h = list(self._hist)
+        while len(h) < 3:
+            h.insert(0, h[0])
+        dt = 1.0 / REF_HZ
+        nv = self.model.nv
+        v01, v12 = np.zeros(nv), np.zeros(nv)
+        mujoco.mj_differentiatePos(self.model, v01, dt, h[0][0], h[1][0])
+        mujoco.mj_differentiatePos(self.model, v12, dt, h[1][0], h[2][0])
+        acc = (v12 - v01) / dt
+        if self.mode == "physics" and self.lookahead == 1:
+            return h[1][0], 0.5 * (v01 + v12), acc, h[1][1]
+        return h[2][0], v12, acc, h[2][1]
+
+    def _contact_reference(self, ref: np.ndarray) -> tuple[np.ndarray, list[tuple[str, str, float]]]:
+        """Physics mode: the reference made consistent with the floor contact, and its own
+        self-contacts (kinematics + collision detection on a scratch MjData).
+
+        When the reference's lowest foot point is within ``CONTACT_SNAP_M`` of the floor it is
+        a support: the root height is shifted so that point sits exactly ``press_m`` below the
+        floor (the shift fades out linearly between ``CONTACT_SNAP_M`` and twice that).
+        Linear interpolation to 50 Hz and the retargeter's per-frame floor correction leave
+        millimetres of float or penetration, and with the pelvis welded and a foot planted a
+        millimetre of leg-length mismatch near straight knees is hundreds of newtons of squeeze
+        between harness and floor. The joints are untouched (tracking error is unchanged in
+        meaning); the harness and the policy see the shifted root."""
+        m, dr = self.model, self._dref
+        dr.qpos[:] = ref
+        mujoco.mj_kinematics(m, dr)
+        low = self._geom_low(dr)
+        foot_low = min(low[self._cg_body == b].min() for b in self._feet)
+        w = float(np.clip((2 * CONTACT_SNAP_M - foot_low) / CONTACT_SNAP_M, 0.0, 1.0))
+        out = ref.copy()
+        if self.contact_snap:
+            out[2] -= w * (foot_low + self.press_m)
+        mujoco.mj_collision(m, dr)
+        return out, self_contacts(m, dr, self._adjacent)
+
+    def _sample(self, ref_contacts: list[tuple[str, str, float]] | None = None) -> None:
         d, g = self.data, self.g1
         low = self._geom_low()
         feet_low = np.array([low[self._cg_body == b].min() for b in self._feet])
         self.metrics.sample(d.qpos[g.qpos_adr], g.lower, g.upper, d.xpos[self._feet, :2], feet_low,
-                            count_self_contacts(self.model, d, self._adjacent), float(low.min()))
+                            self_contacts(self.model, d, self._adjacent), float(low.min()),
+                            reference_contacts=ref_contacts)
 
     @property
     def rtf(self) -> float:

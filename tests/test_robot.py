@@ -223,7 +223,11 @@ def test_sim_instability_resets_to_reference(clip, qvel, why, tmp_path, monkeypa
     sim.data.qvel[:] = qvel  # blow it up
     info = sim.step(ref[5])
     assert info.reset == "instability" and sim.metrics.instabilities == 1 and why in sim.log[-1]
-    assert np.allclose(sim.data.qpos, ref[5])
+    # reset onto the sample being tracked (one behind with lookahead), joints exact, root
+    # height only moved by the contact snap
+    tracked = ref[5 - int(round(sim.delay_s * 50))]
+    assert np.allclose(sim.data.qpos[7:], tracked[7:]) and np.allclose(sim.data.qpos[:2], tracked[:2])
+    assert abs(sim.data.qpos[2] - tracked[2]) < 0.01
     for q in ref[6:20]:
         assert sim.step(q).reset == ""
     assert np.all(np.isfinite(sim.data.qpos))

@@ -6,13 +6,23 @@ import argparse
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("robot", help="retarget a motion .npz to the Unitree G1 (mink) and simulate it (MuJoCo)")
-    p.add_argument("--motion", required=True, help="input motion .npz (DESIGN.md schema, 30 fps)")
-    p.add_argument("--out", required=True, help="output .npz: qpos (N,36) at 50 Hz, joint_names, fps, reference")
+    p.add_argument("--motion", help="input motion .npz (DESIGN.md schema, 30 fps)")
+    p.add_argument("--out", help="output .npz: qpos (N,36) at 50 Hz, joint_names, fps, reference")
     p.add_argument("--mode", choices=("kinematic", "physics"), default="physics")
-    p.add_argument("--policy", choices=("pd", "pd_gravity"), default="pd", help="physics tracker (default: PD on the reference)")
+    p.add_argument("--policy", choices=("id", "pd", "pd_gravity"), default="id",
+                   help="physics tracker: id = inverse dynamics of the reference + PD (default), pd = PD on the reference")
     p.add_argument("--no-harness", action="store_true", help="physics without the pelvis harness (the G1 falls)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
-    p.set_defaults(func=handler)
+    p.set_defaults(func=handler, robot_command=None)
+    sub = p.add_subparsers(dest="robot_command", metavar="{report}")
+    r = sub.add_parser("report", help="physics on a corpus split, per-style table + PNG (robot/report.py)")
+    r.add_argument("--data", required=True, help="corpus directory (index.json)")
+    r.add_argument("--split", default="test", help="split to run (default: test)")
+    r.add_argument("--out", dest="report_out", required=True, help="output folder (README.md, report.json, PNG)")
+    r.add_argument("--max-clips", type=int, default=None, help="at most this many clips (per style), for a quick look")
+    r.add_argument("--compare-pd", action="store_true", help="also run the plain PD tracker on every clip")
+    r.add_argument("--json", dest="report_json", action="store_true", help="print the report as JSON")
+    r.set_defaults(func=handler)
 
 
 def handler(args: argparse.Namespace) -> int:
@@ -26,6 +36,16 @@ def handler(args: argparse.Namespace) -> int:
     from robot.run import run_robot
     from robot.sim import POLICIES
 
+    if args.robot_command == "report":
+        from robot.report import robot_report
+
+        rep = robot_report(args.data, split=args.split, out_dir=args.report_out, max_clips=args.max_clips,
+                           compare_pd=args.compare_pd)
+        emit(rep if args.report_json else {"styles": len(rep["styles"]), "clips": rep["clips"], "out": rep["out"]},
+             args.report_json or args.json)
+        return 0
+    if not args.motion or not args.out:
+        raise ValueError("discoforcing robot: --motion and --out are required (or use 'discoforcing robot report')")
     motion = load_motion(args.motion)
     result = run_robot(motion, args.mode, harness=not args.no_harness, policy=POLICIES[args.policy]())
     out = Path(args.out)
