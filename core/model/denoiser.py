@@ -1,0 +1,169 @@
+"""Diffusion-forcing denoiser: a small transformer over the latent buffer (history + window).
+
+Forward process (flow matching, linear path): x^k = (1 - k) x0 + k eps, so
+alpha_k = 1 - k, sigma_k = k, and the velocity dx/dk is v = eps - x0. Every token carries its
+own k_t. Sampling integrates x <- x - v * dk towards k = 0.
+
+Conditioning is per token: cond_t = MLP(sin_emb(k_t)) + music_t, where music_t is a linear
+projection of the (internally standardized) music feature c_t, or a LEARNED NULL embedding
+when the condition is dropped (classifier-free / temporal guidance). cond_t drives adaLN
+(shift, scale, gate) of every pre-norm block: one shared Linear(d, 6d) per token plus a learned
+6xd table per block (PixArt's adaLN-single, zero-initialized gates as in adaLN-Zero); a per-block
+modulation MLP would nearly double the cost of this small network.
+
+Attention is full and bidirectional within the buffer. Position: a learned embedding of the
+distance from the NEWEST token (the last one is position 0, the one before 1, ...): the buffer
+slides at every tick, so absolute indices mean nothing while "how far back" is what matters.
+Buffers may be shorter than ``max_tokens`` (start of a stream) but not longer.
+
+``prediction="x0"`` (default): the network outputs x0_hat and v = (x - x0_hat) / max(k, k_min)
+(Li & He 2025, "Back to Basics": x-prediction, loss in velocity space, better for a small
+network on a low-dimensional manifold). ``prediction="v"`` outputs v directly.
+The loss is the squared velocity error on tokens with k_t > 0 only.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+
+@dataclass
+class DenoiserConfig:
+    latent_dim: int = 32
+    music_dim: int = 64
+    music_encoder: str = "vqpae"  # "vqpae" | "librosa"
+    d_model: int = 192
+    n_layers: int = 4
+    n_heads: int = 4
+    mlp_ratio: float = 2.0
+    max_tokens: int = 40  # training crop length = the longest buffer (history 30 + window 10)
+    prediction: str = "x0"  # "x0" | "v"
+    k_min: float = 0.05  # clamp of k in v = (x - x0_hat) / max(k, k_min)
+    p_uncond: float = 0.15  # training dropout of the music condition to the null token
+    # streaming defaults (the sampler's knobs start here)
+    window: int = 10
+    l_ctx: int = 8
+    l_hist: int = 12
+
+
+def timestep_embedding(k: torch.Tensor, dim: int, max_period: float = 10000.0) -> torch.Tensor:
+    """Sinusoidal embedding of noise levels k (...,) in [0, 1] (scaled by 1000) -> (..., dim)."""
+    half = dim // 2
+    freqs = torch.exp(-math.log(max_period) * torch.arange(half, device=k.device, dtype=torch.float32) / half)
+    a = (k.float() * 1000.0)[..., None] * freqs
+    return torch.cat([torch.cos(a), torch.sin(a)], dim=-1)
+
+
+class Block(nn.Module):
+    def __init__(self, d: int, n_heads: int, mlp_ratio: float):
+        super().__init__()
+        self.n_heads = n_heads
+        self.norm1 = nn.LayerNorm(d, elementwise_affine=False, eps=1e-6)
+        self.qkv = nn.Linear(d, 3 * d)
+        self.proj = nn.Linear(d, d)
+        self.norm2 = nn.LayerNorm(d, elementwise_affine=False, eps=1e-6)
+        h = int(d * mlp_ratio)
+        self.fc1, self.fc2 = nn.Linear(d, h), nn.Linear(h, d)
+        # this block's learned offset to the shared per-token modulation (adaLN-single)
+        self.ada_table = nn.Parameter(torch.zeros(6, d))
+
+    def forward(self, x: torch.Tensor, mod: torch.Tensor) -> torch.Tensor:
+        """x (B, N, D); mod (B, N, 6, D) shared per-token shift/scale/gate for attn and mlp."""
+        B, N, D = x.shape
+        s1, b1, g1, s2, b2, g2 = (mod + self.ada_table).unbind(dim=2)
+        h = self.norm1(x) * (1 + s1) + b1
+        q, k, v = self.qkv(h).view(B, N, 3, self.n_heads, D // self.n_heads).permute(2, 0, 3, 1, 4)
+        a = F.scaled_dot_product_attention(q, k, v).transpose(1, 2).reshape(B, N, D)
+        x = x + g1 * self.proj(a)
+        h = self.norm2(x) * (1 + s2) + b2
+        return x + g2 * self.fc2(F.gelu(self.fc1(h), approximate="tanh"))
+
+
+class Denoiser(nn.Module):
+    def __init__(self, cfg: DenoiserConfig):
+        super().__init__()
+        if cfg.prediction not in ("x0", "v"):
+            raise ValueError(f"prediction must be 'x0' or 'v', got {cfg.prediction!r}")
+        self.cfg = cfg
+        d = cfg.d_model
+        self.x_in = nn.Linear(cfg.latent_dim, d)
+        self.pos = nn.Parameter(torch.zeros(cfg.max_tokens, d))  # index = distance from newest token
+        nn.init.normal_(self.pos, std=0.02)
+        self.k_mlp = nn.Sequential(nn.Linear(d, d), nn.SiLU(), nn.Linear(d, d))
+        self.c_in = nn.Linear(cfg.music_dim, d)
+        self.null = nn.Parameter(torch.zeros(d))
+        nn.init.normal_(self.null, std=0.02)
+        # standardization of raw music features (fitted on the training set, saved with the model)
+        self.register_buffer("music_mean", torch.zeros(cfg.music_dim))
+        self.register_buffer("music_std", torch.ones(cfg.music_dim))
+        self.ada = nn.Linear(d, 6 * d)  # cond_t -> shift/scale/gate, shared by all blocks
+        nn.init.zeros_(self.ada.weight)
+        nn.init.zeros_(self.ada.bias)
+        self.blocks = nn.ModuleList(Block(d, cfg.n_heads, cfg.mlp_ratio) for _ in range(cfg.n_layers))
+        self.norm_out = nn.LayerNorm(d, elementwise_affine=False, eps=1e-6)
+        self.ada_out = nn.Linear(d, 2 * d)
+        self.out = nn.Linear(d, cfg.latent_dim)
+        for m in (self.ada_out, self.out):
+            nn.init.zeros_(m.weight)
+            nn.init.zeros_(m.bias)
+
+    def forward(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None) -> torch.Tensor:
+        """Raw network output (x0_hat or v_hat by ``cfg.prediction``), (B, N, Dz).
+
+        x (B, N, Dz) noisy latents; k (B, N) noise levels; c (B, N, Dc) raw music features;
+        null (B,) or (B, N) bool, True = use the learned null condition instead of c.
+        """
+        B, N, _ = x.shape
+        if N > self.cfg.max_tokens:
+            raise ValueError(f"buffer of {N} tokens exceeds max_tokens={self.cfg.max_tokens}")
+        pos = self.pos[:N].flip(0)  # last token -> pos[0]
+        h = self.x_in(x) + pos
+        music = self.c_in((c - self.music_mean) / self.music_std)
+        if null is not None:
+            null = null.to(torch.bool)
+            if null.dim() == 1:
+                null = null[:, None].expand(B, N)
+            music = torch.where(null[..., None], self.null.to(music.dtype), music)
+        cond = self.k_mlp(timestep_embedding(k, self.cfg.d_model)) + music
+        cond = F.silu(cond)
+        mod = self.ada(cond).view(B, N, 6, self.cfg.d_model)
+        for blk in self.blocks:
+            h = blk(h, mod)
+        s, b = self.ada_out(cond).chunk(2, dim=-1)
+        return self.out(self.norm_out(h) * (1 + s) + b)
+
+    def to_velocity(self, out: torch.Tensor, x: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+        if self.cfg.prediction == "v":
+            return out
+        return (x - out) / k.clamp(min=self.cfg.k_min)[..., None]
+
+    def velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None) -> torch.Tensor:
+        """v = dx/dk (B, N, Dz); Euler step x <- x - v * dk. See ``forward`` for arguments."""
+        return self.to_velocity(self(x, k, c, null), x, k)
+
+    def predict_x0(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None) -> torch.Tensor:
+        out = self(x, k, c, null)
+        return out if self.cfg.prediction == "x0" else x - k[..., None] * out
+
+    def loss(self, x0: torch.Tensor, c: torch.Tensor, k: torch.Tensor, generator: torch.Generator | None = None,
+             null: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
+        """Flow-matching loss in velocity space, masked to tokens with k > 0.
+
+        x0 (B, N, Dz) clean (normalized) latents, c (B, N, Dc), k (B, N). ``null`` (B,) bool;
+        when None it is drawn with probability ``cfg.p_uncond`` per sample."""
+        B = x0.shape[0]
+        eps = torch.randn(x0.shape, generator=generator, device=x0.device, dtype=x0.dtype)
+        if null is None:
+            null = torch.rand(B, generator=generator, device=x0.device) < self.cfg.p_uncond
+        kk = k[..., None]
+        x = (1 - kk) * x0 + kk * eps
+        v_target = eps - x0
+        v_hat = self.velocity(x, k, c, null)
+        mask = (k > 0).to(x0.dtype)
+        err = (v_hat - v_target).pow(2).mean(-1)
+        loss = (err * mask).sum() / mask.sum().clamp(min=1.0)
+        return loss, {"loss": loss.item(), "frac_active": mask.mean().item()}

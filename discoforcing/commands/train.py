@@ -1,0 +1,57 @@
+"""``discoforcing train vae|music|df|ar|all``: train the models (resumes from --out)."""
+from __future__ import annotations
+
+import argparse
+
+from discoforcing.commands._util import emit
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train the VAE, music encoder, diffusion-forcing model, AR baseline, or all",
+                       description="Train into --out; re-running the same command resumes (Ctrl-C saves a resumable checkpoint). "
+                                   "`train all --data DIR --out DIR` runs the whole shipped recipe into one checkpoint dir. "
+                                   "Runs under torchrun with DDP.")
+    p.add_argument("what", choices=["vae", "music", "df", "ar", "all"])
+    p.add_argument("--data", required=True, help="corpus directory (index.json)")
+    p.add_argument("--out", required=True, help="checkpoint directory to write (and resume from)")
+    p.add_argument("--preset", default="default", choices=["tiny", "default"])
+    p.add_argument("--steps", type=int, default=None, help="override the preset's step count")
+    p.add_argument("--device", default="auto", help="auto|cpu|cuda")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--encoder", default="vqpae", choices=["vqpae", "librosa"], help="music features (df, ar)")
+    p.add_argument("--vae", default=None, help="dir with vae.* and the normalizers (default: --out)")
+    p.add_argument("--music", default=None, help="dir with the music encoder checkpoint (default: --out)")
+    p.add_argument("--prediction", default=None, choices=["x0", "v"], help="denoiser output (default: the preset's, x0)")
+    p.add_argument("--schedule", default="hybrid", choices=["hybrid", "random"], help="training noise schedules (df)")
+    p.add_argument("--budget-scale", type=float, default=1.0,
+                   help="scale the default preset's wall-clock budgets (0 = no budget: run every step)")
+    p.add_argument("--fresh", action="store_true", help="ignore saved training state and start over")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.set_defaults(func=handler)
+
+
+def handler(args: argparse.Namespace) -> int:
+    import os
+
+    # OpenMP threads that spin-wait collapse on a shared, oversubscribed 2-core machine
+    # (measured: 3x slower steps); passive waiting must be set before torch loads.
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    from core.train import train as T
+
+    resume = not args.fresh
+    common = dict(preset=args.preset, device=args.device, seed=args.seed)
+    budget = dict(budget_scale=args.budget_scale)
+    if args.what == "vae":
+        rep = T.train_vae(args.data, args.out, steps=args.steps, resume=resume, **common, **budget)
+    elif args.what == "music":
+        rep = T.train_music(args.data, args.out, steps=args.steps, **common)
+    elif args.what == "df":
+        rep = T.train_df(args.data, args.out, args.encoder, vae_dir=args.vae, music_dir=args.music, steps=args.steps,
+                         prediction=args.prediction, schedule=args.schedule, resume=resume, **common, **budget)
+    elif args.what == "ar":
+        rep = T.train_ar(args.data, args.out, args.encoder, vae_dir=args.vae, music_dir=args.music, steps=args.steps,
+                         resume=resume, **common, **budget)
+    else:
+        rep = T.train_all(args.data, args.out, **common, **budget)
+    emit(rep if isinstance(rep, dict) else {"result": str(rep)}, args.json)
+    return 0

@@ -1,0 +1,87 @@
+"""Denoiser: shapes, null token, velocity consistency (x0 and v prediction), masked loss."""
+import pytest
+import torch
+
+from core.model.denoiser import Denoiser, DenoiserConfig
+
+
+def make(pred="x0", **kw):
+    torch.manual_seed(0)
+    m = Denoiser(DenoiserConfig(latent_dim=6, music_dim=5, d_model=32, n_layers=2, n_heads=2, max_tokens=12, prediction=pred, **kw))
+    # adaLN-Zero starts at the identity: perturb so outputs depend on the inputs
+    with torch.no_grad():
+        for p in m.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    return m.eval()
+
+
+def inputs(B=2, N=10):
+    g = torch.Generator().manual_seed(1)
+    return torch.randn(B, N, 6, generator=g), torch.rand(B, N, generator=g), torch.randn(B, N, 5, generator=g)
+
+
+@pytest.mark.parametrize("pred", ["x0", "v"])
+def test_shapes_and_velocity_consistency(pred):
+    m = make(pred)
+    x, k, c = inputs()
+    v = m.velocity(x, k, c, torch.tensor([False, True]))
+    assert v.shape == (2, 10, 6)
+    out = m(x, k, c, torch.tensor([False, True]))
+    if pred == "x0":
+        assert torch.allclose(v, (x - out) / k.clamp(min=m.cfg.k_min)[..., None])
+    else:
+        assert torch.equal(v, out)
+    # x0 = x - k v on the linear path, both parameterizations
+    x0 = m.predict_x0(x, k, c, torch.tensor([False, True]))
+    kk = k.clamp(min=m.cfg.k_min)[..., None] if pred == "x0" else k[..., None]
+    assert torch.allclose(x0, x - kk * v, atol=1e-5)
+
+
+def test_null_token_ignores_music_and_masks_per_sample():
+    m = make()
+    x, k, c = inputs()
+    null = torch.tensor([True, False])
+    v1 = m.velocity(x, k, c, null)
+    v2 = m.velocity(x, k, c + 5 * torch.randn_like(c), null)
+    assert torch.allclose(v1[0], v2[0])  # null row: music does not matter
+    assert not torch.allclose(v1[1], v2[1])
+    # (B, N) mask == (B,) mask when constant over tokens
+    assert torch.allclose(v1, m.velocity(x, k, c, null[:, None].expand(2, 10)))
+    # no mask == all False
+    assert torch.allclose(m.velocity(x, k, c), m.velocity(x, k, c, torch.zeros(2, dtype=torch.bool)))
+
+
+def test_positions_are_relative_to_the_end():
+    # the newest token always gets the same position embedding: a buffer of N and the last
+    # N of a longer buffer differ only through attention to the extra tokens
+    m = make()
+    assert torch.allclose(m.pos[:3].flip(0), m.pos[:12].flip(0)[-3:])
+    x, k, c = inputs(N=13)
+    with pytest.raises(ValueError, match="max_tokens"):
+        m.velocity(x, k, c)
+
+
+def test_masked_loss_ignores_clean_tokens():
+    m = make()
+    x0, k, c = inputs()
+    k[:, :4] = 0.0
+    g = lambda: torch.Generator().manual_seed(5)  # noqa: E731
+    null = torch.zeros(2, dtype=torch.bool)
+    l1, _ = m.loss(x0, c, k, g(), null)
+    x0b = x0.clone()
+    x0b[:, :4] += 0.0  # clean tokens still shape context; changing their TARGET must not matter:
+    # compare against a manual loss over k>0 tokens only
+    eps = torch.randn(x0.shape, generator=g())
+    x = (1 - k[..., None]) * x0 + k[..., None] * eps
+    v = m.velocity(x, k, c, null)
+    manual = ((v - (eps - x0)) ** 2).mean(-1)[:, 4:].mean()
+    assert torch.allclose(l1, manual, atol=1e-6)
+    # gradient of the loss wrt the output at clean tokens is zero
+    k2 = torch.zeros_like(k)
+    l0, logs = m.loss(x0, c, k2, g(), null)
+    assert l0.item() == 0.0 and logs["frac_active"] == 0.0
+
+
+def test_bad_prediction():
+    with pytest.raises(ValueError, match="prediction"):
+        Denoiser(DenoiserConfig(prediction="eps"))

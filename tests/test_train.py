@@ -1,0 +1,164 @@
+"""Training end to end on a tiny synthetic corpus: vae -> df -> ar, resume after an interrupt,
+clear errors for an empty data folder, and DDP with 2 gloo processes (slow)."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+import torch
+
+from core.model.bundle import load_bundle
+from core.motion.io import Motion, save_motion
+from core.motion.rotations import axis_angle_to_matrix
+from core.motion.skeleton import REST_OFFSETS, pelvis_height
+
+HOP, SR = 735, 22050
+REPO = Path(__file__).resolve().parent.parent
+
+
+def make_corpus(root: Path, n_clips: int = 4, seconds: float = 4.0, seed: int = 0) -> Path:
+    """Random smooth dance-like motion (sums of sinusoids per joint) + clicky audio."""
+    rng = np.random.default_rng(seed)
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "motion").mkdir(exist_ok=True)
+    (root / "audio").mkdir(exist_ok=True)
+    T = int(seconds * 30)
+    t = np.arange(T) / 30.0
+    clips = []
+    for i in range(n_clips):
+        bpm = rng.uniform(90, 140)
+        f = bpm / 60.0
+        aa = np.zeros((T, 22, 3))
+        for j in range(22):
+            for a in range(3):
+                aa[:, j, a] = 0.25 * rng.uniform(0, 1) * np.sin(2 * np.pi * f * rng.choice([0.5, 1, 2]) * t + rng.uniform(0, 6.3))
+        rot = axis_angle_to_matrix(aa.astype(np.float32))
+        root_pos = np.stack([0.3 * np.sin(0.3 * t + i), pelvis_height(REST_OFFSETS) + 0.03 * np.sin(2 * np.pi * f * t),
+                             0.3 * np.cos(0.2 * t)], -1).astype(np.float32)
+        m = Motion(rotations=rot, root=root_pos, offsets=REST_OFFSETS, audio=f"../audio/c{i}.wav")
+        save_motion(root / "motion" / f"c{i}.npz", m)
+        audio = 0.05 * rng.standard_normal(T * HOP).astype(np.float32)
+        beat = (np.arange(T * HOP) / SR * f) % 1.0 < 0.05
+        audio[beat] += 0.5
+        sf.write(root / "audio" / f"c{i}.wav", audio, SR)
+        clips.append({"id": f"c{i}", "motion": f"motion/c{i}.npz", "audio": f"audio/c{i}.wav",
+                      "split": "val" if i == n_clips - 1 else "train", "style": "test", "seconds": seconds, "licence": "CC0"})
+    (root / "index.json").write_text(json.dumps({"version": 1, "fps": 30, "sr": SR, "source": "synth", "clips": clips}))
+    return root
+
+
+class FakeMusic:
+    """Stand-in for core.audio encoders: frame RMS + onset + a fixed random projection (T, 6)."""
+
+    dim = 6
+
+    def encode_offline(self, audio: np.ndarray) -> np.ndarray:
+        T = len(audio) // HOP
+        fr = audio[: T * HOP].reshape(T, HOP)
+        rms = np.sqrt((fr**2).mean(1))
+        on = np.maximum(np.diff(rms, prepend=rms[:1]), 0)
+        base = np.stack([rms, on], 1)
+        W = np.random.default_rng(0).standard_normal((2, 4))
+        return np.concatenate([base, np.tanh(base @ W)], 1).astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    return make_corpus(tmp_path_factory.mktemp("corpus"))
+
+
+def test_tiny_end_to_end(corpus, tmp_path):
+    from core.train.train import train_ar, train_df, train_vae
+
+    out = tmp_path / "ckpt"
+    rep = train_vae(corpus, out, preset="tiny", device="cpu", threads=None)
+    assert rep["steps"] == 12 and np.isfinite(rep["val_loss"])
+    for f in ("vae.safetensors", "vae.json", "feature_norm.safetensors", "latent_norm.safetensors",
+              "train_vae/log.jsonl", "train_vae/report.json", "train_vae/loss.png", "train_vae/optimizer.safetensors"):
+        assert (out / f).exists(), f
+    rep = train_df(corpus, out, "librosa", preset="tiny", device="cpu", music_encoder=FakeMusic(), threads=None)
+    assert rep["steps"] == 12 and np.isfinite(rep["val_loss"])
+    assert list((out / "cache").glob("librosa-*/*.npy"))  # music features cached once
+    rep = train_ar(corpus, out, "librosa", preset="tiny", device="cpu", music_encoder=FakeMusic(), threads=None)
+    assert np.isfinite(rep["val_loss"])
+    b = load_bundle(out)
+    den = b.denoisers["librosa"]
+    assert den.cfg.music_dim == 6 and den.cfg.music_encoder == "librosa" and b.ar is not None
+    x = torch.randn(2, 5, den.cfg.latent_dim)
+    v = den.velocity(x, torch.rand(2, 5), torch.randn(2, 5, 6), torch.tensor([True, False]))
+    assert v.shape == x.shape and torch.isfinite(v).all()
+    logs = [json.loads(x) for x in (out / "train_df_librosa/log.jsonl").read_text().splitlines()]
+    assert any("val_loss" in r for r in logs) and any("loss" in r for r in logs)
+
+
+def test_resume_after_interrupt_matches_uninterrupted(corpus, tmp_path):
+    from core.train.train import train_vae
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    train_vae(corpus, a, preset="tiny", device="cpu", threads=None)
+
+    def stop(step):
+        if step == 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train_vae(corpus, b, preset="tiny", device="cpu", callback=stop, threads=None)
+    st = json.loads((b / "train_vae/state.json").read_text())
+    assert st["step"] == 5 and not (b / "vae.safetensors").exists()
+    rep = train_vae(corpus, b, preset="tiny", device="cpu", threads=None)
+    assert rep["resumed_from"] == 5 and rep["steps"] == 12
+    from safetensors.torch import load_file
+
+    wa, wb = load_file(str(a / "vae.safetensors")), load_file(str(b / "vae.safetensors"))
+    for k in wa:
+        assert torch.allclose(wa[k], wb[k], atol=1e-6), k
+
+
+def test_empty_data_folder_is_a_clear_error(tmp_path):
+    from core.train.train import train_vae
+
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileNotFoundError, match="no index.json"):
+        train_vae(tmp_path / "empty", tmp_path / "out", preset="tiny", device="cpu", threads=None)
+    (tmp_path / "empty" / "index.json").write_text(json.dumps({"version": 1, "clips": []}))
+    with pytest.raises(ValueError, match="lists no clips"):
+        train_vae(tmp_path / "empty", tmp_path / "out", preset="tiny", device="cpu", threads=None)
+
+
+def test_cli_train_vae(corpus, tmp_path):
+    from discoforcing.cli import main
+
+    assert main(["train", "vae", "--data", str(corpus), "--out", str(tmp_path / "o"), "--preset", "tiny", "--steps", "3",
+                 "--device", "cpu", "--json"]) == 0
+    assert main(["train", "df", "--data", str(tmp_path / "missing"), "--out", str(tmp_path / "o"), "--preset", "tiny"]) == 2
+
+
+@pytest.mark.slow
+def test_ddp_two_processes_gloo(corpus, tmp_path):
+    out = tmp_path / "ddp"
+    env = {**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2", "-m", "discoforcing",
+           "train", "vae", "--data", str(corpus), "--out", str(out), "--preset", "tiny", "--device", "cpu"]
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=240, cwd=REPO)
+    assert r.returncode == 0, r.stderr[-3000:]
+    st = json.loads((out / "train_vae/state.json").read_text())
+    assert st["world"] == 2 and (out / "vae.safetensors").exists()
+
+
+@pytest.mark.slow
+def test_train_all_tiny_cli_with_real_music_encoders(corpus, tmp_path):
+    """The documented one command, tiny preset, real core.audio encoders (VQ-PAE trained)."""
+    pytest.importorskip("core.audio.train")
+    from discoforcing.cli import main
+
+    out = tmp_path / "all"
+    assert main(["train", "all", "--data", str(corpus), "--out", str(out), "--preset", "tiny", "--device", "cpu"]) == 0
+    b = load_bundle(out)
+    assert set(b.denoisers) == {"vqpae", "librosa"} and b.ar is not None
+    assert (out / "music.safetensors").exists()
