@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 TORCH ?= torch==2.13.0
 PYTEST_ARGS ?=
 
-.PHONY: studio test test-all install clean-venv
+.PHONY: studio test test-all install clean-venv checkpoint system-deps
 
 $(BIN)/.installed: pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -33,6 +33,20 @@ test: $(BIN)/.installed system-deps
 
 test-all: $(BIN)/.installed system-deps
 	$(BIN)/python -m pytest -q -m '' $(PYTEST_ARGS)
+
+# The shipped checkpoint, from scratch: corpus -> VAE -> VQ-PAE -> DF (both encoders) -> AR
+# baseline. About an hour on a 2-core CPU (stages are wall-clock budgeted; a GPU trains more
+# steps in the same budget: add DEVICE=cuda).
+DEVICE ?= auto
+CKPT_FILES := vae.safetensors vae.json feature_norm.safetensors latent_norm.safetensors \
+	music.safetensors music.json df_vqpae.safetensors df_vqpae.json df_librosa.safetensors df_librosa.json \
+	ar.safetensors ar.json
+checkpoint: $(BIN)/.installed
+	$(BIN)/discoforcing data synth --out data/corpus --minutes 60 --seed 0 --jobs 2
+	$(BIN)/discoforcing train all --data data/corpus --out runs/default --preset default --device $(DEVICE)
+	mkdir -p assets/checkpoints/default docs/training
+	cd runs/default && cp $(CKPT_FILES) ../../assets/checkpoints/default/
+	for d in runs/default/train_*; do n=$$(basename $$d); cp $$d/report.json docs/training/$$n.json; cp $$d/loss.png docs/training/$$n.png 2>/dev/null || true; done
 
 clean-venv:
 	rm -rf $(VENV)
