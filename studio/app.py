@@ -1,0 +1,420 @@
+"""DiscoForcing Studio: music in, an SMPL avatar and a simulated Unitree G1 dancing out, live.
+
+A short viser app in three parts, like viser's own examples:
+
+1. the scene (``studio.scene.Stage``): the avatar and the G1 side by side on a floor, a beat ring;
+2. the GUI (``studio.gui.build_gui``): music, live controls, robot, readouts, record, errors;
+3. the loop (``Studio._loop``): shows the newest frame, refreshes plots and numbers a few
+   times a second, and only sends what changed.
+
+The motion comes from ``core.engine.Engine`` (live generation) or, without a trained
+checkpoint, from ``studio.playback.MotionPlayback`` (a recorded take); the page says which.
+
+    python -m studio.app --port 8080            # or: discoforcing studio
+"""
+from __future__ import annotations
+
+import collections
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from studio.audio import SR, file_source, input_device_reason, is_paused, mic_source
+from studio.audio_out import open_output
+from studio.demo import DemoRunner, pick_tracks, script
+from studio.gui import PLOT_POINTS, GuiHandles, build_gui, label_to_encoder, label_to_sampler
+from studio.recorder import Recorder, bvh_bytes, motion_npz_bytes, robot_npz_bytes
+from studio.robot_link import RobotLink, robot_trajectory
+from studio.scene import Stage, load_avatar, load_robot_meshes
+from studio.source import open_source
+from studio.tracks import Track, TrackList, demo_tracks
+from studio.uploads import UploadError, accept_upload, studio_dir
+
+HISTORY = 300  # frames kept for the plots (10 s at 30 Hz)
+BUDGET_MS = 1000.0 / 30.0
+
+
+@dataclass(frozen=True)
+class StudioConfig:
+    host: str = "127.0.0.1"
+    port: int = 8080
+    checkpoint: str | None = None
+    smpl_model: str | None = None
+    motion: str | None = None
+    sound: bool = True  # False: never open a sound device (tests)
+    folder: Path | None = None  # the studio's own folder (uploads); default studio_dir()
+    robot_mode: str = "kinematic"
+
+
+class Studio:
+    """The running app: ``Studio(config)`` starts everything; ``close()`` stops it."""
+
+    def __init__(self, config: StudioConfig = StudioConfig()) -> None:
+        import viser
+
+        self.config = config
+        self.folder = Path(config.folder) if config.folder else studio_dir()
+        self._lock = threading.RLock()
+        self.errors: collections.deque[str] = collections.deque(maxlen=30)
+        self.events: collections.deque[tuple[float, str]] = collections.deque(maxlen=50)
+        self._hist: collections.deque[tuple] = collections.deque(maxlen=HISTORY)
+        self._shown_times: collections.deque[float] = collections.deque(maxlen=90)
+        self._latest: Any = None
+        self._robot_hist: collections.deque[tuple] = collections.deque(maxlen=PLOT_POINTS)
+        self._shown: Any = None
+        self._stop = threading.Event()
+        self.mic: Any = None
+        self.current: Track | None = None
+
+        # --- the bodies, the motion source, music and sound
+        avatar, avatar_notes, offsets = load_avatar(config.smpl_model)
+        opened = open_source(config.checkpoint, config.motion, offsets=offsets)
+        self.source, self.kind = opened.source, opened.kind
+        self.program, self.clock = self.source.program, self.source.clock
+        self.tracks = TrackList(demo_tracks())
+        self.output = open_output(self.program, self.clock, delay_s=float(self.source.latency_s), volume=0.8,
+                                  enable=config.sound)
+        self.recorder = Recorder()
+        self.robot = RobotLink(config.robot_mode)
+
+        # --- the scene
+        self.server = viser.ViserServer(host=config.host, port=config.port)
+        meshes, rest, robot_notes = load_robot_meshes()
+        self.stage = Stage(self.server, avatar, meshes, rest)
+
+        # --- the GUI
+        out_note = "" if self.output.available else f"{self.output.reason} — the timeline runs on the system clock and nothing is played."
+        self.mic_reason = input_device_reason() if config.sound else "sound devices disabled"
+        robot_note = " ".join([self.robot.note] + robot_notes).strip()
+        self.gui: GuiHandles = build_gui(
+            self.server, self.source.controls, dict(self.source.control_ranges), self.tracks.labels(),
+            mic_reason=self.mic_reason, output_note=out_note, notes=opened.notes + avatar_notes,
+            robot_available=self.robot.available, robot_note=robot_note,
+            robot_mode=config.robot_mode if self.robot.available else "off")
+        self._wire()
+        self.demo = DemoRunner(self.play_track, self.set_muted, on_done=self._demo_done)
+
+        # --- go: dance to the first track with no further step
+        self.source.subscribe(self._on_frame)
+        self.play_track(self.tracks.all()[0])
+        self.source.start()
+        self._thread = threading.Thread(target=self._loop, name="studio-loop", daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------------ address, shutdown
+    @property
+    def port(self) -> int:
+        return int(self.server.get_port())
+
+    @property
+    def url(self) -> str:
+        host = self.config.host if self.config.host not in ("0.0.0.0", "::") else "localhost"
+        return f"http://{host}:{self.port}"
+
+    def close(self) -> None:
+        self._stop.set()
+        self.demo.stop()
+        for fn in (self.source.stop, self.output.close, self.robot.close, self._close_mic, self.server.stop):
+            try:
+                fn()
+            except Exception:
+                pass
+
+    # ------------------------------------------------------------------ actions (any thread)
+    def _error(self, where: str, e: BaseException | str) -> None:
+        msg = e if isinstance(e, str) else f"{type(e).__name__}: {e}"
+        self.errors.append(f"{time.strftime('%H:%M:%S')} {where}: {msg}")
+
+    def _event(self, label: str) -> None:
+        self.events.append((self.clock.now_samples() / SR, label))
+
+    def play_track(self, track: Track) -> None:
+        """Switch the music (and so the dance) to ``track`` now; on failure keep what plays."""
+        try:
+            samples = track.samples()
+        except Exception as e:
+            self._error(f"track {track.name}", e)
+            return
+        with self._lock:
+            self._close_mic()
+            self.program.set_source(file_source(samples, track.name))
+            self.current = track
+            self._event(f"▶ {track.name}")
+        if self.gui.track.value != track.label:
+            self.gui.track.value = track.label
+        if self.gui.mic.value:
+            self.gui.mic.value = False
+
+    def set_muted(self, muted: bool) -> None:
+        muted = bool(muted)
+        with self._lock:
+            _, warns = self.source.set_controls(muted=muted)
+            if hasattr(self.program, "set_muted"):
+                self.program.set_muted(muted)
+            self._event("mute" if muted else "unmute")
+        if self.gui.mute.value != muted:
+            self.gui.mute.value = muted
+
+    def set_paused(self, paused: bool) -> None:
+        (self.clock.pause if paused else self.clock.resume)()
+        self.gui.play.label = "Play" if paused else "Pause"
+
+    def set_control(self, name: str, value: Any) -> list[str]:
+        controls, warns = self.source.set_controls(**{name: value})
+        self.gui.warnings.content = "  \n".join(f"⚠ {w}" for w in warns)
+        self.gui.warnings.visible = bool(warns)
+        return warns
+
+    def _close_mic(self) -> None:
+        if self.mic is not None:
+            close = getattr(self.mic, "close", None)
+            if callable(close):
+                close()
+            self.mic = None
+
+    def upload(self, name: str, content: bytes) -> Track | None:
+        """Accept an upload and play it, or show why not (the music keeps playing either way)."""
+        try:
+            track = self.tracks.add(accept_upload(name, content, self.folder / "uploads"))
+        except UploadError as e:
+            self.gui.music_note.content = f"**Upload refused:** {e}"
+            self._error("upload", str(e))
+            return None
+        except Exception as e:  # never let an upload stop the music
+            self.gui.music_note.content = f"**Upload failed:** {e}"
+            self._error("upload", e)
+            return None
+        self.gui.track.options = self.tracks.labels()
+        self.gui.music_note.content = f"Uploaded **{track.name}** ({len(track.samples()) / SR:.1f} s)."
+        self.play_track(track)
+        return track
+
+    # ------------------------------------------------------------------ callbacks
+    def _wire(self) -> None:
+        g = self.gui
+
+        @g.track.on_update
+        def _(_e) -> None:
+            if self.current is None or g.track.value != self.current.label:
+                try:
+                    self.play_track(self.tracks.get(g.track.value))
+                except KeyError as e:
+                    self._error("track", e)
+
+        @g.upload.on_upload
+        def _(e) -> None:
+            f = g.upload.value
+            track = self.upload(f.name, f.content)
+            if track is None and e.client is not None:
+                e.client.add_notification("Upload refused", g.music_note.content.replace("**", ""), color="red",
+                                          auto_close_seconds=10.0)
+
+        @g.mic.on_update
+        def _(_e) -> None:
+            if g.mic.value and self.mic is None:
+                src, reason = mic_source()
+                if src is None:
+                    g.mic.value = False
+                    g.music_note.content = f"Microphone: {reason}."
+                    return
+                with self._lock:
+                    self.mic = src
+                    self.program.set_source(src)
+                    self.current = None
+                    self._event("🎤 microphone")
+            elif not g.mic.value and self.mic is not None:
+                self.play_track(self.tracks.get(g.track.value))
+
+        g.play.on_click(lambda _e: self.set_paused(not is_paused(self.clock)))
+        g.mute.on_update(lambda _e: self.set_muted(g.mute.value) if g.mute.value != self.source.controls.muted else None)
+
+        @g.volume.on_update
+        def _(_e) -> None:
+            self.output.volume = float(g.volume.value)
+
+        @g.demo.on_click
+        def _(_e) -> None:
+            if self.demo.running:
+                self.demo.stop()
+                return
+            a, b = pick_tracks(self.tracks.all())
+            g.demo.label = "Stop demo"
+            self._event("demo")
+            self.demo.start(script(a, b))
+
+        for name in ("guidance", "l_ctx", "l_hist", "window", "steps"):
+            h = getattr(g, name)
+            cast = float if name == "guidance" else int
+            h.on_update(lambda _e, n=name, h=h, c=cast: self.set_control(n, c(h.value)))
+        g.sampler.on_update(lambda _e: self.set_control("sampler", label_to_sampler(g.sampler.value)))
+        g.encoder.on_update(lambda _e: self.set_control("encoder", label_to_encoder(g.encoder.value)))
+        g.seed.on_update(lambda _e: self.set_control("seed", int(g.seed.value)))
+
+        @g.reset.on_click
+        def _(_e) -> None:
+            self.source.reset()
+            self._event("reset")
+
+        @g.robot_mode.on_update
+        def _(_e) -> None:
+            self.robot.set_mode(g.robot_mode.value)
+
+        @g.record.on_click
+        def _(_e) -> None:
+            if not self.recorder.recording:
+                c = self.source.controls
+                self.recorder.start({"source": self.kind, "controls": {k: getattr(c, k) for k in c.__dataclass_fields__},
+                                     "track": self.current.name if self.current else None,
+                                     "latency_s": float(self.source.latency_s)})
+                g.record.label = "Stop recording"
+                g.record_note.content = "Recording…"
+                for b in (g.download_npz, g.download_bvh, g.download_robot):
+                    b.disabled = True
+            else:
+                n = self.recorder.stop()
+                g.record.label = "Record"
+                g.record_note.content = f"Recorded {n} frames ({n / 30:.1f} s)."
+                g.download_npz.disabled = n == 0
+                g.download_bvh.disabled = n == 0
+                g.download_robot.disabled = n == 0 or not self.robot.available
+
+        def download(e: Any, name: str, make: Any) -> None:
+            try:
+                data = make()
+            except Exception as ex:
+                self._error(f"export {name}", ex)
+                g.record_note.content = f"**Export failed:** {ex}"
+                return
+            if e.client is not None:
+                e.client.send_file_download(name, data, save_immediately=True)
+
+        g.download_npz.on_click(lambda e: download(e, "take.npz", lambda: motion_npz_bytes(self.recorder.motion())))
+        g.download_bvh.on_click(lambda e: download(e, "take.bvh", lambda: bvh_bytes(self.recorder.motion())))
+        g.download_robot.on_click(lambda e: download(e, "take_g1_50hz.npz", lambda: robot_npz_bytes(robot_trajectory(self.recorder.motion(), self.robot.mode))))
+
+    def _demo_done(self) -> None:
+        self.gui.demo.label = "Play music transition demo"
+
+    # ------------------------------------------------------------------ frames and the loop
+    def _on_frame(self, frame: Any) -> None:
+        """Engine thread: keep it fast."""
+        self._latest = frame
+        self.recorder.add(frame)
+        self.robot.push(frame)
+        self._hist.append((frame.music_time_s, frame.energy, frame.beat_phase, frame.tick_ms))
+
+    def _loop(self) -> None:
+        next_panel = 0.0
+        while not self._stop.is_set():
+            try:
+                frame = self._latest
+                if frame is not None and frame is not self._shown:
+                    self.stage.show(frame, self.robot.poses())
+                    self._shown = frame
+                    self._shown_times.append(time.monotonic())
+                now = time.monotonic()
+                if now >= next_panel:
+                    next_panel = now + 0.25
+                    self._refresh_panel()
+            except Exception as e:
+                self._error("studio loop", e)
+                time.sleep(0.2)
+            time.sleep(0.008)
+
+    def fps(self) -> float:
+        t = [x for x in self._shown_times if x > time.monotonic() - 1.5]
+        return (len(t) - 1) / (t[-1] - t[0]) if len(t) > 2 and t[-1] > t[0] else 0.0
+
+    def _set(self, handle: Any, attr: str, value: Any) -> None:
+        if getattr(handle, attr) != value:
+            setattr(handle, attr, value)
+
+    def _refresh_panel(self) -> None:
+        g = self.gui
+        hist = list(self._hist)
+        fps = self.fps()
+        metrics = self.robot.metrics()
+        if len(hist) >= 2:
+            h = np.asarray(hist, np.float64)
+            idx = np.linspace(0, len(h) - 1, min(PLOT_POINTS, len(h))).astype(int)
+            h = h[idx]
+            x = h[:, 0]
+            ev = np.zeros(len(x))
+            for t, _ in self.events:
+                if x[0] <= t <= x[-1] + 0.1:
+                    ev[int(np.argmin(np.abs(x - t)))] = 1.0
+            g.music_plot.data = (x, h[:, 1], h[:, 2], ev)
+            g.latency_plot.data = (x, h[:, 3], np.full(len(x), BUDGET_MS), np.full(len(x), fps))
+            sat, force = self.robot.window_metrics()
+            self._robot_hist.append((x[-1], sat, force))
+            rh = np.asarray(self._robot_hist)
+            rh = rh[rh[:, 0] >= x[0]] if len(rh) else rh
+            if len(rh) >= 2:
+                g.robot_plot.data = (rh[:, 0], rh[:, 1], rh[:, 2])
+        f = self._latest
+        lat = float(self.source.latency_s)
+        delay = float(getattr(self.output, "delay_s", lat))
+        ticks = [r[3] for r in hist[-90:]]
+        p50 = float(np.median(ticks)) if ticks else 0.0
+        lines = [
+            f"**Engine latency** {getattr(self.source, 'latency_frames', round(lat * 30))} frames = {lat * 1e3:.0f} ms",
+            f"**A/V delay** {delay * 1e3:.0f} ms" + ("" if self.output.available else " (no sound device)"),
+            f"**Tick** {p50:.1f} ms p50 / {BUDGET_MS:.1f} ms budget · **fps** {fps:.0f}",
+        ]
+        if f is not None:
+            lines.append(f"**Music** {f.music_time_s:.1f} s · {f.tempo_bpm:.0f} bpm · energy {f.energy:.3f}")
+        if metrics:
+            lines.append("**G1** " + " · ".join(f"{k} {v:.3g}" for k, v in list(metrics.items())[:4]))
+        evs = list(self.events)[-4:]
+        if evs:
+            lines.append("**Events** " + " · ".join(f"{t:.1f}s {lab}" for t, lab in evs))
+        self._set(g.numbers, "content", "  \n".join(lines))
+
+        what = "live engine" if self.kind == "engine" else "recorded take"
+        music = "🎤 microphone" if self.mic is not None else (self.current.name if self.current else "—")
+        state = "⏸ paused" if is_paused(self.clock) else ("🔇 muted" if self.source.controls.muted else "▶ playing")
+        rec = " · ⏺ recording" if self.recorder.recording else ""
+        self._set(g.status, "content", f"**DiscoForcing Studio** · {what} · {state} **{music}**{rec}")
+
+        errs = [str(e) for e in list(getattr(self.source, "errors", []))[-5:]]
+        for e in (self.robot.last_error(), getattr(self.output, "last_error", None)):
+            if e:
+                errs.append(str(e))
+        errs += list(self.errors)[-6:]
+        text = "No errors." if not errs else "\n".join(f"- `{e[:300]}`" for e in errs[-8:])
+        self._set(g.errors, "content", text)
+
+
+def main(host: str = "127.0.0.1", port: int = 8080, checkpoint: str | None = None, smpl_model: str | None = None,
+         motion: str | None = None, open_seconds: float | None = None) -> int:
+    """Start the studio and serve until Ctrl-C (or for ``open_seconds``).
+
+    Args:
+        host: Address to bind (127.0.0.1: this machine only).
+        port: Port to try first; viser takes the next free one if it is busy.
+        checkpoint: Checkpoint folder for the engine (default: the shipped one).
+        smpl_model: An SMPL model file to show instead of the default avatar.
+        motion: A recorded motion .npz to play instead of live generation.
+        open_seconds: Stop after this many seconds (for scripts and tests).
+    """
+    studio = Studio(StudioConfig(host=host, port=port, checkpoint=checkpoint, smpl_model=smpl_model, motion=motion))
+    print(f"DiscoForcing Studio: {studio.url}  ({studio.kind})", flush=True)
+    try:
+        t0 = time.monotonic()
+        while open_seconds is None or time.monotonic() - t0 < open_seconds:
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        studio.close()
+    return 0
+
+
+if __name__ == "__main__":
+    import tyro
+
+    tyro.cli(main)

@@ -1,0 +1,179 @@
+"""The studio driven in headless Chromium (Debian's /usr/bin/chromium through Playwright).
+
+One studio and one page for the module: the page connects, the avatar dances, Mute stills it
+and un-mute brings it back, a slider reaches the engine, an uploaded WAV plays, a non-audio
+upload is refused on the page, and a screenshot lands in artifacts/studio.png (set
+``DF_STUDIO_DOCS_SCREENSHOT=1`` to refresh docs/studio.png too).
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import socket
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", "--no-first-run"]
+ROOT = Path(__file__).resolve().parents[1]
+
+if not Path(CHROMIUM).exists():  # `make test` installs it (apt-get install chromium)
+    pytest.skip("needs Debian chromium at /usr/bin/chromium", allow_module_level=True)
+playwright_sync = pytest.importorskip("playwright.sync_api")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(cond, timeout: float = 5.0, step: float = 0.05) -> bool:
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        if cond():
+            return True
+        time.sleep(step)
+    return False
+
+
+@pytest.fixture(scope="module")
+def studio(tmp_path_factory):
+    from studio.app import Studio, StudioConfig
+
+    s = Studio(StudioConfig(port=free_port(), sound=False, folder=tmp_path_factory.mktemp("studio")))
+    yield s
+    s.close()
+
+
+@pytest.fixture(scope="module")
+def page(studio):
+    with playwright_sync.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        pg = browser.new_page(viewport={"width": 1200, "height": 720})
+        pg.goto(studio.url)
+        pg.wait_for_function("!document.body.innerText.includes('Connecting')", timeout=60_000)
+        yield pg
+        browser.close()
+
+
+@contextlib.contextmanager
+def panel_only(page):
+    """Hide the 3D canvas while the test drives the panel: software WebGL on a busy 2-core
+    machine otherwise takes many seconds to deliver each input event. (The scene keeps being
+    sent; the tests of motion read the server side.)"""
+    style = page.add_style_tag(content="canvas { display: none !important; }")
+    try:
+        yield
+    finally:
+        style.evaluate("e => e.remove()")
+
+
+def movement(studio, seconds: float = 0.6) -> float:
+    """Largest joint displacement (m) of the emitted body over ``seconds``, root travel removed."""
+    def pose():
+        f = studio.source.latest()
+        return np.asarray(f.joints) - np.asarray(f.joints)[0]
+    a = pose()
+    time.sleep(seconds)
+    return float(np.abs(pose() - a).max())
+
+
+def test_page_connects_and_shows_the_studio(page):
+    with panel_only(page):
+        text = page.inner_text("body")
+    assert "Connecting" not in text
+    assert "DiscoForcing Studio" in text
+    assert page.get_by_role("button", name="Upload your music").is_visible()
+
+
+def test_avatar_pose_changes_over_time(studio, page):
+    assert wait_for(lambda: studio.stage.frames_shown > 10, timeout=10)
+    a = studio.stage.last_wxyzs.copy()
+    time.sleep(0.7)
+    assert np.abs(studio.stage.last_wxyzs - a).max() > 1e-3  # bone rotations sent to the page changed
+
+
+def test_mute_stills_the_avatar_and_unmute_brings_the_dance_back(studio, page):
+    dancing = movement(studio)
+    assert dancing > 0.02
+    with panel_only(page):
+        page.get_by_label("Mute").click()
+        assert wait_for(lambda: studio.source.controls.muted, timeout=2)
+        time.sleep(1.0)
+        still = movement(studio)
+        assert still < 0.25 * dancing + 0.005, (still, dancing)
+        page.get_by_label("Mute").click()
+        assert wait_for(lambda: not studio.source.controls.muted, timeout=2)
+        assert wait_for(lambda: movement(studio, 0.4) > 0.5 * dancing, timeout=4)
+
+
+def test_slider_change_reaches_the_engine(studio, page):
+    before = studio.source.controls.guidance
+    with panel_only(page):
+        slider = page.get_by_role("slider").nth(1)  # Volume is first; then Guidance ω
+        slider.focus()
+        page.keyboard.press("ArrowRight")
+    assert wait_for(lambda: studio.source.controls.guidance != before, timeout=3)
+    assert studio.source.controls.guidance == pytest.approx(before + 0.1, abs=1e-6)
+
+
+def test_uploaded_wav_starts_playing(studio, page, tmp_path):
+    t = np.arange(int(1.5 * SR())) / SR()
+    path = tmp_path / "my_song.wav"
+    sf.write(path, (0.4 * np.sin(2 * np.pi * 220 * t)).astype(np.float32), SR())
+    with panel_only(page):
+        with page.expect_file_chooser() as fc:
+            page.get_by_role("button", name="Upload your music").click()
+        fc.value.set_files(str(path))
+        assert wait_for(lambda: studio.current is not None and studio.current.name == "my_song", timeout=15)
+        page.wait_for_function("document.body.innerText.includes('my_song')", timeout=15_000)
+    time.sleep(0.3)
+    now = studio.clock.now_samples()
+    heard = studio.program.read(now - SR() // 5, SR() // 10)
+    assert np.abs(heard).max() > 0.1  # the 220 Hz tone is what plays now
+
+
+def test_non_audio_upload_is_refused_on_the_page(studio, page, tmp_path):
+    path = tmp_path / "notes.txt"
+    path.write_text("not music")
+    playing = studio.current
+    with panel_only(page):
+        with page.expect_file_chooser() as fc:
+            page.get_by_role("button", name="Upload your music").click()
+        fc.value.set_files(str(path))
+        page.wait_for_function("document.body.innerText.includes('not a music file')", timeout=15_000)
+    assert studio.current is playing
+
+
+def test_screenshot(studio, page):
+    out = ROOT / "artifacts" / "studio.png"
+    out.parent.mkdir(exist_ok=True)
+    page.evaluate("""() => { for (const el of document.querySelectorAll('div')) {
+        const r = el.getBoundingClientRect();
+        if (r.width < 400 && (el.innerText || '').startsWith('Software WebGL rendering detected')) el.style.display = 'none';
+    } }""")
+    # Software WebGL blurs a scene that changes every frame; hold the scene still for the picture.
+    studio.stage.hold = True
+    try:
+        time.sleep(3.0)
+        page.screenshot(path=str(out))
+    finally:
+        studio.stage.hold = False
+    assert out.stat().st_size > 20_000
+    if os.environ.get("DF_STUDIO_DOCS_SCREENSHOT"):
+        shutil.copy(out, ROOT / "docs" / "studio.png")
+
+
+def SR() -> int:
+    from studio.audio import SR as sr
+
+    return sr
