@@ -132,7 +132,9 @@ class Engine:
         den0 = bundle.denoisers[avail[0]]
         self.max_tokens = int(den0.cfg.max_tokens)
         self.control_ranges["window"] = (2, min(20, self.max_tokens - 4))
-        c = controls or Controls(encoder=avail[0])
+        # Without explicit controls, start from the streaming defaults the model was trained for.
+        c = controls or Controls(encoder=avail[0], window=int(getattr(den0.cfg, "window", 10)),
+                                 l_ctx=int(getattr(den0.cfg, "l_ctx", 8)), l_hist=int(getattr(den0.cfg, "l_hist", 8)))
         self._controls, _ = clamp_controls(Controls(encoder=avail[0]), dataclasses.asdict(c), self.control_ranges)
         self._applied: Controls | None = None
         self._subscribers: list[Callable[[Frame], None]] = []

@@ -357,6 +357,8 @@ class Studio:
                 g.robot_plot.data = (rh[:, 0], rh[:, 1], rh[:, 2])
         f = self._latest
         lat = float(self.source.latency_s)
+        if hasattr(self.output, "delay_s") and abs(self.output.delay_s - lat) > 1e-6:
+            self.output.delay_s = lat  # the window knob changed the latency: keep sound on the motion
         delay = float(getattr(self.output, "delay_s", lat))
         ticks = [r[3] for r in hist[-90:]]
         p50 = float(np.median(ticks)) if ticks else 0.0

@@ -175,4 +175,4 @@ def test_cli_eval_errors(dirs, capsys, tmp_path):
     assert main(["eval", "--pred", str(tmp_path / "nope"), "--gt", str(gt)]) == 2
     assert "does not exist" in capsys.readouterr().err
     assert main(["eval", "report"]) == 2
-    assert "not implemented" in capsys.readouterr().err
+    assert "--data" in capsys.readouterr().err

@@ -4,6 +4,11 @@
 - ``core.eval.metrics``: FID, diversity, beat alignment (BAS), foot skating ratio (FSR), PFC.
 - ``core.eval.evaluate``: ``evaluate_dirs(pred_dir, gt_dir, music_dir, protocol)`` — what ``discoforcing eval`` prints.
 - ``core.eval.streaming``: reaction time, beat re-alignment and drift measurements for the live engine.
+- ``core.eval.protocol``: the streaming protocol (``generate_split``: the live engine on a corpus split,
+  GT beats copied), ``responsiveness`` (mute / resume / tempo switch) and ``long_horizon`` (per-block drift).
+- ``core.eval.ablations``: the paper's ablation rows on the streaming protocol (encoder, guidance, window,
+  extra checkpoints, the AR baseline via ``ARStream``, GT ceiling and shuffled-music floor).
+- ``core.eval.report``: ``discoforcing eval report``: README.md, results.json and figures.
 
 Each reference quirk that is reproduced is documented where it is reproduced (search "QUIRK").
 """

@@ -1,49 +1,171 @@
-"""``discoforcing eval [run] --pred DIR --gt DIR [--music DIR] [--protocol bailando|lodge] [--json]``
+"""``discoforcing eval [run|protocol|report] ...``
 
-Dance metrics of generated clips against ground truth (``core.eval.evaluate.evaluate_dirs``):
-``fid_k``, ``fid_g``, ``div_k``, ``div_g``, ``div_k_gt``, ``div_g_gt``, ``bas``, ``fsr``, ``pfc``,
-clip and frame counts, and ``warnings``.
+- ``eval [run] --pred DIR --gt DIR [--music DIR] [--protocol bailando|lodge] [--json]``: dance metrics of
+  generated clips against ground truth (``core.eval.evaluate.evaluate_dirs``): ``fid_k``, ``fid_g``,
+  ``div_k``, ``div_g``, ``div_k_gt``, ``div_g_gt``, ``bas``, ``fsr``, ``pfc``, clip and frame counts, ``warnings``.
+- ``eval protocol --data CORPUS --out DIR [--checkpoint DIR] [--split test] [--max-clips N] [--seconds-cap S]
+  [--seed S] [--sampler tg|cfg] [--encoder vqpae|librosa] [--window L] [--guidance W] [--json]``: the streaming
+  protocol (``core.eval.protocol.generate_split``): the live engine on a virtual clock generates one clip per
+  test clip into DIR (with the GT beats), then the metrics against the train split.
+- ``eval report --data CORPUS --out docs/report [--checkpoint DIR] [--quick] [--minutes M]
+  [--ablation-checkpoint NAME=DIR ...]``: protocol + ablations + responsiveness + long horizon, written as
+  README.md, results.json and figures (``core.eval.report.run_report``).
 
-Parser layout: ``eval`` takes an optional first positional ``action`` in {run, report}, default
-``run``, so ``discoforcing eval --pred A --gt B`` and ``discoforcing eval run --pred A --gt B`` are
-the same. ``report`` is reserved for the lead's report subcommand: add its options to this parser
-(or turn ``action`` into sub-subparsers) and dispatch in ``handler``; ``eval --pred`` stays valid.
+Parser layout: an optional first positional ``action`` in {run, protocol, report}, default ``run``, so
+``discoforcing eval --pred A --gt B`` and ``discoforcing eval run --pred A --gt B`` are the same.
 """
 from __future__ import annotations
 
 import argparse
 
-ACTIONS = ("run", "report")
+ACTIONS = ("run", "protocol", "report")
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "eval", help="FID_k/FID_g, diversity, BAS, FSR, PFC of generated motion against ground truth",
+        "eval", help="FID_k/FID_g, diversity, BAS, FSR, PFC; the streaming protocol; the evaluation report",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("action", nargs="?", choices=ACTIONS, default="run",
-                   help="run (default): compute metrics; report: reserved (not implemented yet)")
-    p.add_argument("--pred", help="folder of generated clips (.npz motion files or .npy (T, 22|24, 3) joints)")
-    p.add_argument("--gt", help="folder of ground-truth clips (same formats)")
+                   help="run (default): metrics of two folders; protocol: generate the test split with the engine "
+                        "and score it; report: the full evaluation report")
+    p.add_argument("--pred", help="[run] folder of generated clips (.npz motion files or .npy (T, 22|24, 3) joints)")
+    p.add_argument("--gt", help="[run] folder of ground-truth clips (same formats)")
     p.add_argument("--music", default=None,
-                   help="folder with, per pred clip stem, an audio file or a .npy of music-beat frame indices (30 fps); "
+                   help="[run] folder with, per pred clip stem, an audio file or a .npy of music-beat frame indices (30 fps); "
                         "default: each .npz's own 'beats'")
-    p.add_argument("--protocol", choices=("bailando", "lodge"), default="bailando",
-                   help="bailando: 1200 frames, first-frame-root-relative; lodge (FineDance): 1024 frames, 22 joints, body-local")
+    p.add_argument("--protocol", choices=("bailando", "lodge"), default=None,
+                   help="bailando: 1200 frames, first-frame-root-relative; lodge (FineDance): 1024 frames, 22 joints, "
+                        "body-local (default: bailando; for protocol/report: lodge on a FineDance corpus)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    g = p.add_argument_group("protocol / report")
+    g.add_argument("--data", help="corpus directory (index.json; synth or imported AIST++/FineDance)")
+    g.add_argument("--out", help="protocol: folder for the generated clips; report: the report folder (docs/report)")
+    g.add_argument("--checkpoint", default=None, help="checkpoint directory (default: the shipped one)")
+    g.add_argument("--split", default="test", help="[protocol] corpus split to generate (default test)")
+    g.add_argument("--max-clips", type=int, default=None, help="use at most N test clips")
+    g.add_argument("--seconds-cap", type=float, default=None, help="cut each clip to at most S seconds")
+    g.add_argument("--seed", type=int, default=0, help="clip i is generated with seed + i")
+    g.add_argument("--sampler", choices=("tg", "cfg"), default=None, help="[protocol] guidance (default tg)")
+    g.add_argument("--encoder", choices=("vqpae", "librosa"), default=None, help="[protocol] music encoder")
+    g.add_argument("--window", type=int, default=None, help="[protocol] window length (denoising steps)")
+    g.add_argument("--guidance", type=float, default=None, help="[protocol] guidance weight")
+    g.add_argument("--quick", action="store_true", help="[report] a tiny smoke run (numbers mean nothing)")
+    g.add_argument("--minutes", type=float, default=None, help="[report] long-horizon session length (default 30)")
+    g.add_argument("--trials", type=int, default=None, help="[report] responsiveness trials (default 4)")
+    g.add_argument("--ablation-checkpoint", action="append", default=[], metavar="NAME=DIR",
+                   help="[report] an extra checkpoint to add as an ablation row (repeatable)")
+    g.add_argument("--threads", type=int, default=1,
+                   help="[protocol, report] torch threads (default 1: stable per-stream tick times on a shared machine)")
+    g.add_argument("--work", default=None, help="[report] folder for the generated clips (default: a new temp dir)")
     p.set_defaults(func=handler)
+
+
+def _controls(args):
+    from core.engine import Controls
+
+    changes = {k: getattr(args, k) for k in ("sampler", "encoder", "window", "guidance") if getattr(args, k) is not None}
+    return Controls(**changes)
+
+
+def _need(args, names, action):
+    missing = [f"--{n.replace('_', '-')}" for n in names if getattr(args, n) is None]
+    if missing:
+        raise ValueError(f"eval {action} needs {' and '.join(missing)}")
+
+
+def _pairs(items):
+    out = {}
+    for it in items:
+        name, sep, path = it.partition("=")
+        if not sep or not name or not path:
+            raise ValueError(f"--ablation-checkpoint expects NAME=DIR, got {it!r}")
+        if name == "main" or name in out:
+            raise ValueError(f"--ablation-checkpoint name {name!r} is reserved or repeated")
+        out[name] = path
+    return out
+
+
+def _report_command(args: argparse.Namespace) -> str:
+    """The ``eval report`` command line equivalent to the parsed ``args`` (for results.json)."""
+    import shlex
+
+    cmd = ["discoforcing", "eval", "report"]
+    for opt in ("checkpoint", "data", "out", "minutes", "trials", "max_clips", "seconds_cap", "work", "protocol",
+                "sampler", "encoder", "window", "guidance"):
+        v = getattr(args, opt)
+        if v is not None:
+            cmd += [f"--{opt.replace('_', '-')}", f"{v:g}" if isinstance(v, float) else str(v)]
+    if args.seed:
+        cmd += ["--seed", str(args.seed)]
+    if args.threads != 1:
+        cmd += ["--threads", str(args.threads)]
+    if args.quick:
+        cmd.append("--quick")
+    for pair in args.ablation_checkpoint:
+        cmd += ["--ablation-checkpoint", pair]
+    return shlex.join(cmd)
 
 
 def handler(args: argparse.Namespace) -> int:
     from discoforcing.commands._util import emit
 
     if args.action == "report":
-        raise RuntimeError("'eval report' is not implemented yet")
-    missing = [f"--{n}" for n in ("pred", "gt") if getattr(args, n) is None]
-    if missing:
-        raise ValueError(f"eval run needs {' and '.join(missing)}")
+        _need(args, ("data", "out"), "report")
+        import dataclasses
+
+        from core.eval.report import ReportSettings, quick_settings, run_report
+
+        st = quick_settings() if args.quick else ReportSettings()
+        changes = {}
+        if args.max_clips is not None:
+            changes["max_clips"] = args.max_clips
+        if args.seconds_cap is not None:
+            changes["seconds_cap"] = args.seconds_cap
+        if args.trials is not None:
+            changes["n_trials"] = args.trials
+        st = dataclasses.replace(st, **changes)
+        command = _report_command(args)
+        res = run_report(args.checkpoint, args.data, args.out, quick=args.quick, minutes=args.minutes,
+                         ablation_checkpoints=_pairs(args.ablation_checkpoint), seed=args.seed,
+                         controls=_controls(args), settings=st, work_dir=args.work, command=command,
+                         protocol=args.protocol, threads=args.threads)
+        summary = {"readme": f"{args.out}/README.md", "results": f"{args.out}/results.json",
+                   "figures": res["figures"], "runtime_s": res["runtime_s"], "work_dir": res["work_dir"],
+                   "rows": {f"{r['group']}/{r['setting']}": {k: r.get(k) for k in ("fid_k", "fid_g", "bas", "fsr", "tick_ms_p50")}
+                            for r in res["ablations"]["rows"]}}
+        emit(summary, args.json)
+        return 0
+    if args.action == "protocol":
+        _need(args, ("data", "out"), "protocol")
+        from pathlib import Path
+
+        from core.eval.evaluate import evaluate_dirs
+        from core.eval.protocol import generate_split, link_reference, protocol_for, timing_of
+
+        from core.eval.ablations import base_controls
+        from core.eval.protocol import corpus_clips, resolve_bundle
+
+        import torch
+
+        torch.set_num_threads(max(1, args.threads))
+        corpus_clips(args.data, args.split)  # a clear error before the model loads
+        bundle = resolve_bundle(args.checkpoint)
+        ctl = _controls(args)
+        if args.encoder is None:  # the checkpoint's preferred encoder (VQ-PAE if it has one)
+            ctl = base_controls(bundle, ctl)
+        paths = generate_split(args.data, args.split, args.out, bundle, ctl, max_clips=args.max_clips,
+                               seconds_cap=args.seconds_cap, seed=args.seed, verbose=not args.json)
+        ref, used = link_reference(args.data, "train", Path(args.out).parent / (Path(args.out).name + "_reference"))
+        result = evaluate_dirs(args.out, ref, protocol=args.protocol or protocol_for(args.data))
+        timing = timing_of(paths)
+        result.update({k: timing[k] for k in ("tick_ms_p50", "tick_ms_p99", "latency_frames", "latency_ms", "controls")})
+        result.update(reference_split=used, reference_dir=str(ref), clips=[str(p) for p in paths])
+        emit(result, args.json)
+        return 0
+    _need(args, ("pred", "gt"), "run")
     from core.eval.evaluate import evaluate_dirs
 
-    result = evaluate_dirs(args.pred, args.gt, music_dir=args.music, protocol=args.protocol)
+    result = evaluate_dirs(args.pred, args.gt, music_dir=args.music, protocol=args.protocol or "bailando")
     emit(result, args.json)
     return 0

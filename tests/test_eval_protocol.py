@@ -1,0 +1,262 @@
+"""The streaming evaluation protocol on a hand-written corpus and a small randomly initialised
+checkpoint: generated files carry the GT beats, responsiveness and the long horizon return
+finite numbers, the AR baseline streams, and bad corpora fail with clear errors."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+import torch
+
+from core.audio import SR
+from core.engine import Controls
+
+DZ = 8
+FPS = 30
+
+
+# ----------------------------------------------------------------------------------- fixtures
+def click_track(seconds: float, bpm: float, seed: int = 0, silence: tuple[float, float] | None = None):
+    """A click on every beat plus a little noise; returns (audio, beat frames)."""
+    rng = np.random.default_rng(seed)
+    n = int(seconds * SR)
+    audio = 0.01 * rng.standard_normal(n).astype(np.float32)
+    period = 60.0 / bpm
+    times = np.arange(0.05, seconds - 0.05, period)
+    click = (np.exp(-np.arange(400) / 60.0) * np.sin(2 * np.pi * 1800 * np.arange(400) / SR)).astype(np.float32)
+    for t in times:
+        i = int(t * SR)
+        audio[i:i + len(click)] += 0.6 * click[: n - i]
+    beats = np.round(times * FPS).astype(np.int64)
+    if silence is not None:
+        a, b = int(silence[0] * SR), int(silence[1] * SR)
+        audio[a:b] = 0.0
+        beats = beats[(beats < silence[0] * FPS) | (beats >= silence[1] * FPS)]
+    return audio, beats
+
+
+def bouncing_motion(n: int, beats: np.ndarray, seed: int = 0):
+    """A body that bobs and swings its arms once per beat (GT-like motion, beats annotated)."""
+    from core.motion.io import Motion
+    from core.motion.rotations import axis_angle_to_matrix
+    from core.motion.skeleton import REST_OFFSETS, pelvis_height
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(n)
+    phase = np.interp(t, beats, np.arange(len(beats)), left=0, right=len(beats)) if len(beats) > 1 else t / 15.0
+    rot = np.tile(np.eye(3, dtype=np.float32), (n, 22, 1, 1))
+    aa = np.zeros((n, 22, 3))
+    s = np.sin(2 * np.pi * phase)
+    aa[:, 16, 2] = -1.0 + 0.5 * s  # shoulders
+    aa[:, 17, 2] = 1.0 - 0.5 * s
+    aa[:, 18, 1] = 0.4 * s + 0.05 * rng.standard_normal(n)
+    aa[:, 1, 0] = 0.2 * np.maximum(s, 0)
+    aa[:, 0, 1] = 0.3 * np.sin(2 * np.pi * phase / 8)
+    rot = axis_angle_to_matrix(aa).astype(np.float32)
+    root = np.zeros((n, 3), np.float32)
+    root[:, 1] = pelvis_height(REST_OFFSETS) - 0.04 * (1 - np.cos(2 * np.pi * phase)) / 2
+    root[:, 0] = 0.1 * np.sin(2 * np.pi * phase / 4)
+    return Motion(rotations=rot, root=root, offsets=REST_OFFSETS, beats=beats, meta={"fixture": True})
+
+
+def make_corpus(root: Path, spec=(("train", 100, 8.0), ("train", 140, 8.0), ("test", 90, 9.0),
+                                  ("test", 160, 9.0), ("test", 120, 9.0)), audio: bool = True) -> Path:
+    """A corpus directory in the index.json format, written by hand (clip ids c0, c1, ...)."""
+    from core.motion.io import save_motion
+
+    (root / "motion").mkdir(parents=True, exist_ok=True)
+    (root / "audio").mkdir(exist_ok=True)
+    clips = []
+    for i, (split, bpm, sec) in enumerate(spec):
+        a, beats = click_track(sec, bpm, seed=i)
+        m = bouncing_motion(int(sec * FPS), beats, seed=i)
+        cid = f"c{i}"
+        if audio:
+            sf.write(root / "audio" / f"{cid}.wav", a, SR)
+        save_motion(root / "motion" / f"{cid}.npz", m)
+        clips.append({"id": cid, "motion": f"motion/{cid}.npz", "audio": f"audio/{cid}.wav" if audio else None,
+                      "split": split, "style": "click", "seconds": sec})
+    (root / "index.json").write_text(json.dumps({"version": 1, "fps": 30, "sr": SR, "source": "synth", "clips": clips}))
+    return root
+
+
+def _perturb(m, s=0.05):
+    with torch.no_grad():
+        for p in m.parameters():
+            p.add_(s * torch.randn_like(p))
+    return m.eval()
+
+
+def make_bundle(with_ar: bool = True):
+    """A small randomly initialised checkpoint (both denoisers, optionally the AR baseline)."""
+    from core.audio.encoder import make_encoder
+    from core.model.ar_baseline import ARBaseline, ARConfig
+    from core.model.bundle import Bundle
+    from core.model.denoiser import Denoiser, DenoiserConfig
+    from core.model.vae import MotionVAE, VAEConfig
+    from core.motion.normalize import Normalizer
+
+    torch.manual_seed(0)
+    vae = _perturb(MotionVAE(VAEConfig(latent_dim=DZ, channels=32, enc_layers=1, dec_dilations=(1, 2))), 0.01)
+    dens = {}
+    for kind in ("librosa", "vqpae"):
+        dim = make_encoder(kind).dim
+        dens[kind] = _perturb(Denoiser(DenoiserConfig(latent_dim=DZ, music_dim=dim, music_encoder=kind, d_model=32,
+                                                      n_layers=1, n_heads=2, max_tokens=24)))
+    ar = None
+    if with_ar:
+        ar = _perturb(ARBaseline(ARConfig(latent_dim=DZ, music_dim=make_encoder("librosa").dim, music_encoder="librosa",
+                                          hidden=32, n_layers=1)), 0.02)
+    norm = Normalizer(np.zeros(272, np.float32), np.ones(272, np.float32))
+    return Bundle(vae=vae, normalizer=norm, latent_mean=torch.zeros(DZ), latent_std=torch.ones(DZ),
+                  denoisers=dens, music_checkpoint_dir=None, ar=ar)
+
+
+@pytest.fixture(scope="module")
+def bundle():
+    return make_bundle()
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    return make_corpus(tmp_path_factory.mktemp("corpus"))
+
+
+# ----------------------------------------------------------------------------------- tests
+def test_generate_split_writes_valid_clips_with_gt_beats(bundle, corpus, tmp_path):
+    from core.eval.evaluate import evaluate_dirs
+    from core.eval.protocol import corpus_clips, generate_split, link_reference, load_track, timing_of
+    from core.motion.io import load_motion
+
+    paths = generate_split(corpus, "test", tmp_path / "pred", bundle, Controls(encoder="librosa", window=6),
+                           max_clips=2, seconds_cap=3.0, seed=3)
+    assert [p.name for p in paths] == ["c2.npz", "c3.npz"]
+    for i, (p, clip) in enumerate(zip(paths, corpus_clips(corpus, "test"))):
+        m = load_motion(p)
+        gt = load_track(clip)
+        assert len(m) == 90 and np.isfinite(m.joints).all()
+        assert np.array_equal(m.beats, gt.beats[gt.beats < 90]) and len(m.beats) > 2
+        assert m.meta["seed"] == 3 + i and m.meta["latency_frames"] == 6 and len(m.meta["tick_ms"]) == 90
+        assert m.meta["controls"]["encoder"] == "librosa"
+        assert (p.parent / m.audio).resolve() == clip.audio.resolve()
+    # same seed, same clip, same frames (the protocol is deterministic)
+    again = generate_split(corpus, "test", tmp_path / "again", bundle, Controls(encoder="librosa", window=6),
+                           max_clips=1, seconds_cap=3.0, seed=3)
+    assert np.array_equal(load_motion(again[0]).joints, load_motion(paths[0]).joints)
+    ref, used = link_reference(corpus, "train", tmp_path / "ref")
+    assert used == "train" and len(list(ref.iterdir())) == 2
+    res = evaluate_dirs(tmp_path / "pred", ref)
+    assert res["bas"] is not None and res["n_pred_clips"] == 2
+    t = timing_of(paths)
+    assert t["latency_frames"] == 6 and t["tick_ms_p50"] > 0
+
+
+def test_ar_baseline_streams_through_the_same_protocol(bundle, corpus, tmp_path):
+    from core.eval.ablations import ARStream, ar_factory
+    from core.eval.protocol import generate_split
+    from core.motion.io import load_motion
+
+    paths = generate_split(corpus, "test", tmp_path / "ar", bundle, Controls(), max_clips=1, seconds_cap=2.0,
+                           stream_factory=ar_factory)
+    m = load_motion(paths[0])
+    assert len(m) == 60 and m.meta["runner"] == "ARStream" and m.meta["latency_frames"] == 1
+    assert np.isfinite(m.joints).all()
+    with pytest.raises(ValueError, match="no AR baseline"):
+        ARStream(make_bundle(with_ar=False))
+
+
+def test_responsiveness_returns_keys_and_finite_numbers(bundle, corpus):
+    from core.eval.protocol import Script, responsiveness
+
+    script = Script(play_s=2.0, mute_s=1.5, resume_s=1.5, switch_s=2.0)
+    r = responsiveness(bundle, corpus, Controls(encoder="librosa", window=4), n_trials=2, seed=1, script=script,
+                       return_joints=True)
+    for key in ("stop_s", "restart_s", "realign_beats", "realign_s", "bas_before", "bas_after"):
+        assert set(r[key]) >= {"mean", "median", "n", "n_never", "per_trial"} and len(r[key]["per_trial"]) == 2
+        for v in r[key]["per_trial"] + [r[key]["mean"], r[key]["median"]]:
+            assert v is None or np.isfinite(v)
+    assert r["events_frames"] == {"mute": 60, "resume": 105, "switch": 150, "end": 210}
+    assert len(r["speed_curves"]) == 2 and len(r["speed_curves"][0]) == 210 and np.isfinite(r["speed_curves"]).all()
+    t0, t1 = r["trials"]
+    assert t0["track_a"] != t0["track_b"] and t0["tempo_ratio"] >= 1.15 and t0["dancing_level_mps"] > 0
+    assert {t0["track_a"], t1["track_a"]} == {"c2", "c3"}
+    assert r["joints"][0].shape == (210, 22, 3) and r["latency_frames"] == 4
+    json.dumps({k: v for k, v in r.items() if k != "joints"})  # JSON-ready
+
+
+def test_responsiveness_takes_the_switch_target_from_val_when_test_has_one_track(bundle, tmp_path):
+    from core.eval.protocol import Script, responsiveness
+
+    c = make_corpus(tmp_path / "c", spec=(("train", 100, 3.0), ("val", 150, 3.0), ("test", 90, 3.0)))
+    r = responsiveness(bundle, c, Controls(encoder="librosa", window=4), n_trials=1,
+                       script=Script(play_s=1.0, mute_s=0.5, resume_s=0.5, switch_s=1.0))
+    assert r["trials"][0]["track_a"] == "c2" and r["trials"][0]["track_b"] == "c1"
+    assert any("val split" in w for w in r["warnings"])
+
+
+def test_long_horizon_blocks(bundle, corpus):
+    from core.eval.protocol import long_horizon
+
+    r = long_horizon(bundle, corpus, minutes=0.2, block_minutes=0.05, switch_s=4.0,
+                     controls=Controls(encoder="librosa", window=4))
+    assert r["n_frames"] == 360 and len(r["blocks"]) == 4 and r["n_switches"] == 2
+    for b in r["blocks"]:
+        for k in ("root_height_mean", "speed_mean", "pct_within_limits", "floor_penetration_pct",
+                  "max_joint_from_root_m", "tick_ms_p50", "tick_ms_p99", "music_pct"):
+            assert np.isfinite(b[k]), k
+        assert isinstance(b["exploded"], bool)
+        assert b["bas"] is None or 0 <= b["bas"] <= 1
+    assert len(r["speed_per_s"]) == 12
+
+
+def test_imported_corpus_without_beats_and_absolute_audio_paths(bundle, tmp_path):
+    """AIST++/FineDance imports: no annotated beats (tracked from the audio), absolute audio paths."""
+    from core.eval.protocol import generate_split
+    from core.motion.io import load_motion, save_motion
+
+    c = make_corpus(tmp_path / "imp", spec=(("test", 120, 4.0), ("test", 150, 4.0)))
+    index = json.loads((c / "index.json").read_text())
+    for e in index["clips"]:
+        e["audio"] = str((c / e["audio"]).resolve())
+        m = load_motion(c / e["motion"])
+        m.beats = None
+        save_motion(c / e["motion"], m)
+    (c / "index.json").write_text(json.dumps(index))
+    paths = generate_split(c, "test", tmp_path / "pred", bundle, Controls(encoder="librosa", window=4),
+                           max_clips=1, seconds_cap=2.0)
+    m = load_motion(paths[0])
+    assert m.meta["beats_source"].startswith("librosa") and len(m.beats) >= 2
+
+
+def test_engine_refuses_an_encoder_the_checkpoint_lacks(corpus, tmp_path):
+    from core.eval.protocol import generate_split
+
+    b = make_bundle(with_ar=False)
+    del b.denoisers["vqpae"]
+    with pytest.raises(ValueError, match="no diffusion model for music encoder 'vqpae'"):
+        generate_split(corpus, "test", tmp_path / "x", b, Controls(encoder="vqpae"))
+
+
+def test_bad_corpora_are_clear_errors(bundle, tmp_path):
+    from core.eval.protocol import generate_split, responsiveness
+
+    with pytest.raises(FileNotFoundError, match="no such corpus"):
+        generate_split(tmp_path / "missing", "test", tmp_path / "o", bundle)
+    with pytest.raises(FileNotFoundError, match="no index.json"):
+        generate_split(tmp_path, "test", tmp_path / "o", bundle)
+    only_train = make_corpus(tmp_path / "train_only", spec=(("train", 100, 2.0),))
+    with pytest.raises(ValueError, match=r"no clips in split \['test'\] \(splits present: \['train'\]\)"):
+        generate_split(only_train, "test", tmp_path / "o", bundle)
+    mute = make_corpus(tmp_path / "no_audio", spec=(("test", 100, 2.0), ("test", 150, 2.0)), audio=False)
+    with pytest.raises(ValueError, match="has audio"):
+        generate_split(mute, "test", tmp_path / "o", bundle)
+    one = make_corpus(tmp_path / "one", spec=(("test", 100, 2.0),))
+    with pytest.raises(ValueError, match="at least two tracks with audio"):
+        responsiveness(bundle, one)
+    gone = make_corpus(tmp_path / "gone", spec=(("test", 100, 2.0),))
+    (gone / "audio" / "c0.wav").unlink()
+    with pytest.raises(FileNotFoundError, match="c0.wav"):
+        generate_split(gone, "test", tmp_path / "o", bundle)

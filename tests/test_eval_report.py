@@ -1,0 +1,120 @@
+"""``discoforcing eval report --quick`` end to end on a hand-written corpus and a small random
+checkpoint saved to disk; the comparison paragraph is generated from the numbers; bad input is
+a clear error."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from test_eval_protocol import make_bundle, make_corpus
+
+PNGS = ("latency_vs_steps.png", "reaction_curves.png", "transition_poses.png", "long_horizon.png")
+
+
+def save_bundle(bundle, d: Path, encoders=("librosa",)) -> Path:
+    """Write a Bundle as a checkpoint directory ``load_bundle`` reads (no music.* needed for librosa)."""
+    from core.model.checkpoint import save_module, save_tensors
+
+    d.mkdir(parents=True, exist_ok=True)
+    save_module(d / "vae", bundle.vae, "vae")
+    bundle.normalizer.save(d / "feature_norm.safetensors")
+    save_tensors(d / "latent_norm.safetensors", {"mean": bundle.latent_mean, "std": bundle.latent_std})
+    for enc in encoders:
+        save_module(d / f"df_{enc}", bundle.denoisers[enc], "denoiser")
+    if bundle.ar is not None:
+        save_module(d / "ar", bundle.ar, "ar")
+    return d
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    root = tmp_path_factory.mktemp("report")
+    corpus = make_corpus(root / "corpus")
+    ckpt = save_bundle(make_bundle(with_ar=True), root / "ckpt")
+    return root, corpus, ckpt
+
+
+def test_quick_report_writes_readme_results_and_figures(setup, capsys):
+    from discoforcing.cli import main
+
+    root, corpus, ckpt = setup
+    out = root / "docs_report"
+    rc = main(["eval", "report", "--checkpoint", str(ckpt), "--data", str(corpus), "--out", str(out), "--quick",
+               "--work", str(root / "work"), "--json"])
+    assert rc == 0, capsys.readouterr().err
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["readme"].endswith("README.md")
+    readme = (out / "README.md").read_text()
+    for heading in ("## Music-to-dance on the test split", "## Ablations", "## Responsiveness", "## Long horizon",
+                    "## How this relates to the paper"):
+        assert heading in readme
+    for png in PNGS:
+        data = (out / png).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000, png
+        assert f"({png})" in readme
+    res = json.loads((out / "results.json").read_text())
+    assert "--quick" in res["command"] and str(ckpt) in res["command"] and res["quick"] is True
+    rows = {(r["group"], r["setting"]): r for r in res["ablations"]["rows"]}
+    assert ("Reference", "Ground truth (test split)") in rows and ("Baseline", "AR (GRU, no diffusion)") in rows
+    assert ("Guidance", "CFG") in rows and ("Denoising steps", "20") in rows
+    assert ("Music encoder", "Librosa") not in rows  # only one encoder in this checkpoint
+    assert rows[("Denoising steps", "5")]["latency_frames"] == 5 and rows[("Denoising steps", "20")]["latency_frames"] == 20
+    assert rows[("Baseline", "AR (GRU, no diffusion)")]["latency_frames"] == 1
+    ours = rows[("Ours", "DiscoForcing")]
+    assert ours["tick_ms_p50"] > 0 and ours["bas"] is not None and ours["n_clips"] == 2
+    assert set(res["responsiveness"]) >= {"stop_s", "restart_s", "realign_beats", "speed_curves", "trials"}
+    assert len(res["long_horizon"]["blocks"]) == 4
+    assert "NOT comparable" in res["comparison"] and res["comparison"] in readme
+    text = json.dumps(res)
+    assert "NaN" not in text and "Infinity" not in text
+
+
+def test_comparison_paragraph_states_the_measured_numbers():
+    from core.eval.report import comparison_paragraph
+
+    def row(group, name, **m):
+        return {"group": group, "setting": name, "latency_frames": 10, "tick_ms_p50": 20.0, **m}
+
+    rows = [row("Reference", "Ground truth (test split)", fid_k=3.0, fid_g=2.0, bas=0.25),
+            row("Ours", "DiscoForcing", fid_k=20.0, fid_g=9.0, bas=0.23, fsr=0.1),
+            row("Guidance", "CFG", fid_k=30.0, fid_g=9.5, bas=0.22, fsr=0.12),
+            row("Guidance", "TG", fid_k=20.0, fid_g=9.0, bas=0.23, fsr=0.1)]
+    text = comparison_paragraph(rows, None, None, "synth", 5)
+    assert "From CFG to temporal guidance (TG): FID_k 30.00 → 20.00 (lower, better), paper 23.23 → 18.87 (lower)" in text
+    assert "BAS 0.2200 → 0.2300 (higher, better), paper 0.238 → 0.244 (higher)" in text
+    assert "agrees with the paper's AIST++ ablation for 4 of the 4 metric(s) that changed" in text
+    assert "NOT comparable" in text and "5 test clips" in text
+
+
+def test_report_bad_input_is_a_clear_error(setup, tmp_path, capsys):
+    from discoforcing.cli import main
+
+    _, corpus, ckpt = setup
+    assert main(["eval", "report", "--data", str(corpus)]) == 2
+    assert "--out" in capsys.readouterr().err
+    train_only = make_corpus(tmp_path / "train_only", spec=(("train", 100, 2.0),))
+    assert main(["eval", "report", "--checkpoint", str(ckpt), "--data", str(train_only), "--out", str(tmp_path / "o"),
+                 "--quick"]) == 2
+    assert "no clips in split ['test']" in capsys.readouterr().err
+    no_audio = make_corpus(tmp_path / "no_audio", spec=(("test", 100, 2.0), ("test", 140, 2.0)), audio=False)
+    assert main(["eval", "report", "--checkpoint", str(ckpt), "--data", str(no_audio), "--out", str(tmp_path / "o"),
+                 "--quick"]) == 2
+    assert "has audio" in capsys.readouterr().err
+    assert main(["eval", "report", "--checkpoint", str(ckpt), "--data", str(corpus), "--out", str(tmp_path / "o"),
+                 "--quick", "--ablation-checkpoint", "nodir"]) == 2
+    assert "NAME=DIR" in capsys.readouterr().err
+
+
+def test_cli_protocol_generates_and_scores(setup, tmp_path, capsys):
+    from discoforcing.cli import main
+
+    _, corpus, ckpt = setup
+    out = tmp_path / "pred"
+    assert main(["eval", "protocol", "--checkpoint", str(ckpt), "--data", str(corpus), "--out", str(out),
+                 "--max-clips", "2", "--seconds-cap", "1.5", "--window", "4", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["n_pred_clips"] == 2 and r["latency_frames"] == 4 and r["reference_split"] == "train"
+    assert {"fid_k", "fid_g", "div_k", "div_g", "bas", "fsr", "pfc", "tick_ms_p50"} <= set(r)
+    assert sorted(p.name for p in out.glob("*.npz")) == ["c2.npz", "c3.npz"]
