@@ -22,6 +22,7 @@ import torch
 
 from core.audio import HOP, SR
 from core.motion.fk import forward_kinematics
+from core.motion.ik import ground_pose
 from core.motion.rep272 import StreamingDecoder272
 from core.motion.skeleton import REST_OFFSETS
 from core.sampling.fifo import SamplerParams, StreamingSampler
@@ -116,7 +117,8 @@ class Engine:
     """Streaming dance generator driven by an audio clock."""
 
     def __init__(self, bundle, program=None, clock=None, controls: Controls | None = None,
-                 offsets: np.ndarray | None = None, music_checkpoint: str | Path | None = None) -> None:
+                 offsets: np.ndarray | None = None, music_checkpoint: str | Path | None = None,
+                 foot_ik: bool = True) -> None:
         from core.audio.clock import MonotonicClock
         from core.audio.program import AudioProgram
 
@@ -124,6 +126,7 @@ class Engine:
         self.program = program if program is not None else AudioProgram()
         self.clock = clock if clock is not None else MonotonicClock()
         self.offsets = np.asarray(REST_OFFSETS if offsets is None else offsets, dtype=np.float64)
+        self.foot_ik = foot_ik
         self.music_checkpoint = music_checkpoint if music_checkpoint is not None else getattr(bundle, "music_checkpoint_dir", None)
         avail = tuple(k for k in ("vqpae", "librosa") if k in bundle.denoisers)
         if not avail:
@@ -309,9 +312,12 @@ class Engine:
             m, self.vae_state = b.vae.decode_step(zz.float(), self.vae_state)
         feat = b.normalizer.denormalize(m[0].numpy().astype(np.float64))
         d = self.decoder.step(feat)
-        joints = forward_kinematics(d["rotations"], d["root"], self.offsets)
-        return {"joints": joints.astype(np.float32), "rotations": d["rotations"].astype(np.float32),
-                "root": d["root"].astype(np.float32), "offsets": self.offsets.astype(np.float32),
+        rot, root = d["rotations"], d["root"]
+        if self.foot_ik:  # land the rotation-driven legs on the position channels' feet
+            rot, root = ground_pose(rot, root, self.offsets, d["joints"])
+        joints = forward_kinematics(rot, root, self.offsets)
+        return {"joints": joints.astype(np.float32), "rotations": rot.astype(np.float32),
+                "root": root.astype(np.float32), "offsets": self.offsets.astype(np.float32),
                 "features": feat.astype(np.float32), "joints_decoded": d["joints"].astype(np.float32)}
 
     def _drain_events(self) -> list:
