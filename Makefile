@@ -46,6 +46,7 @@ checkpoint: $(BIN)/.installed
 	$(BIN)/discoforcing train all --data data/corpus --out runs/default --preset default --device $(DEVICE)
 	mkdir -p assets/checkpoints/default docs/training
 	cd runs/default && cp $(CKPT_FILES) ../../assets/checkpoints/default/
+	cp runs/default/music_metrics.json docs/training/music.json
 	for d in runs/default/train_*; do n=$$(basename $$d); cp $$d/report.json docs/training/$$n.json; cp $$d/loss.png docs/training/$$n.png 2>/dev/null || true; done
 
 clean-venv:
