@@ -21,46 +21,7 @@ from core.motion.io import Motion, load_motion
 from core.motion.skeleton import REST_OFFSETS, rest_joints
 from studio.audio import HOP, SR, is_paused, make_clock, make_program
 
-try:
-    from core.engine import Frame  # type: ignore
-except Exception:  # pragma: no cover - until core/engine.py lands
-
-    @dataclass(frozen=True)
-    class Frame:  # the engine's Frame, field for field
-        index: int
-        music_time_s: float
-        joints: np.ndarray
-        rotations: np.ndarray
-        root: np.ndarray
-        offsets: np.ndarray
-        features: np.ndarray
-        energy: float
-        beat_phase: float
-        tempo_bpm: float
-        tick_ms: float
-        timings: dict = field(default_factory=dict)
-        events: tuple = ()
-
-
-@dataclass(frozen=True)
-class Controls:
-    """The engine's live controls (a playback stores them; only ``seed`` and ``muted`` act)."""
-
-    guidance: float = 2.0
-    l_ctx: int = 16
-    l_hist: int = 8
-    window: int = 8
-    steps: int = 4
-    sampler: str = "tg"
-    encoder: str = "vqpae"
-    seed: int = 0
-    muted: bool = False
-
-
-CONTROL_RANGES: dict[str, Any] = {
-    "guidance": (0.0, 5.0), "l_ctx": (0, 64), "l_hist": (0, 32), "window": (2, 32),
-    "steps": (1, 16), "sampler": ("tg", "cfg"), "encoder": ("vqpae", "librosa"), "seed": (0, 2**31 - 1),
-}
+from core.engine import CONTROL_RANGES, Controls, Frame, clamp_controls
 
 
 class MotionPlayback:
@@ -116,27 +77,10 @@ class MotionPlayback:
             self._subs.append(fn)
 
     def set_controls(self, **changes: Any) -> tuple[Controls, list[str]]:
-        warnings: list[str] = []
-        clean: dict[str, Any] = {}
-        for k, v in changes.items():
-            if k not in {f.name for f in dataclasses.fields(Controls)}:
-                warnings.append(f"unknown control '{k}' ignored")
-                continue
-            rng = self.control_ranges.get(k)
-            if isinstance(rng, tuple) and len(rng) == 2 and all(isinstance(x, (int, float)) for x in rng):
-                lo, hi = rng
-                cv = min(max(v, lo), hi)
-                if cv != v:
-                    warnings.append(f"{k}={v} clamped to {cv}")
-                v = type(getattr(self.controls, k))(cv)
-            elif isinstance(rng, tuple) and v not in rng:
-                warnings.append(f"{k}={v!r} is not one of {rng}; kept {getattr(self.controls, k)!r}")
-                continue
-            clean[k] = v
         with self._lock:
-            self.controls = dataclasses.replace(self.controls, **clean)
-        if "muted" in clean and hasattr(self.program, "set_muted"):
-            self.program.set_muted(bool(clean["muted"]))
+            self.controls, warnings = clamp_controls(self.controls, changes, self.control_ranges)
+        if "muted" in changes and hasattr(self.program, "set_muted"):
+            self.program.set_muted(bool(self.controls.muted))
         return self.controls, warnings
 
     def reset(self) -> None:

@@ -15,7 +15,6 @@ rank its own generator stream.
 from __future__ import annotations
 
 import hashlib
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
@@ -41,17 +40,10 @@ class Clip:
 def load_corpus(data_dir: str | Path, splits: Sequence[str] | None = ("train",)) -> list[Clip]:
     """Read ``index.json`` and the motion files of the clips whose split is in ``splits``
     (None = all). Raises FileNotFoundError / ValueError with a clear message."""
+    from core.data.index import read_index
+
     data_dir = Path(data_dir)
-    idx = data_dir / "index.json"
-    if not data_dir.is_dir():
-        raise FileNotFoundError(f"{data_dir}: no such corpus directory")
-    if not idx.exists():
-        raise FileNotFoundError(f"{data_dir}: no index.json (not a corpus directory; make one with `discoforcing data synth`)")
-    try:
-        index = json.loads(idx.read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{idx}: not valid JSON ({e})") from e
-    entries = index.get("clips", [])
+    entries = read_index(data_dir)["clips"]
     if not entries:
         raise ValueError(f"{data_dir}: index.json lists no clips")
     clips = []

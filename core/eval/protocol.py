@@ -24,7 +24,6 @@ already loaded ``core.model.bundle.Bundle``.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import sys
 import time
@@ -36,6 +35,7 @@ import numpy as np
 
 from core.audio import HOP
 from core.engine import FPS, Controls, Engine
+from core.data.index import read_index
 
 MOTION_KEYS = ("tempo", "energy")
 
@@ -55,22 +55,6 @@ class CorpusClip:
     @property
     def safe_id(self) -> str:
         return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in self.id)
-
-
-def read_index(corpus_dir: str | Path) -> dict:
-    d = Path(corpus_dir)
-    if not d.is_dir():
-        raise FileNotFoundError(f"{d}: no such corpus directory")
-    idx = d / "index.json"
-    if not idx.is_file():
-        raise FileNotFoundError(f"{d}: no index.json (not a corpus directory; make one with `discoforcing data synth`)")
-    try:
-        index = json.loads(idx.read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{idx}: not valid JSON ({e})") from e
-    if not isinstance(index, dict) or not isinstance(index.get("clips"), list):
-        raise ValueError(f"{idx}: expected an object with a 'clips' list")
-    return index
 
 
 def _resolve(corpus: Path, p: str | None) -> Path | None:

@@ -1,0 +1,71 @@
+"""The shipped checkpoint, as a user meets it: it loads, dances to a demo track with its
+feet on the floor, and turning the knobs mid-stream never makes the body jump."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core.audio.clock import VirtualClock
+from core.audio.sources import FileSource
+from core.engine import Engine
+from core.eval.streaming import mean_joint_speed
+
+ROOT = Path(__file__).resolve().parents[1]
+CKPT = ROOT / "assets" / "checkpoints" / "default"
+DEMO = ROOT / "assets" / "demo"
+
+
+@pytest.fixture(scope="module")
+def engine_factory():
+    from core.model.bundle import load_bundle
+
+    assert (CKPT / "df_vqpae.safetensors").exists(), "the shipped checkpoint is missing: run `make checkpoint`"
+    bundle = load_bundle(CKPT)
+
+    def make(track="house_drop.ogg", **controls):
+        e = Engine(bundle, clock=VirtualClock())
+        if controls:
+            e.set_controls(**controls)
+        e.program.set_source(FileSource(DEMO / track))
+        return e
+
+    return make
+
+
+def test_the_bundle_has_both_encoders_and_the_baseline():
+    from core.model.bundle import load_bundle
+
+    b = load_bundle(CKPT)
+    assert set(b.denoisers) == {"vqpae", "librosa"} and b.ar is not None
+    size = sum(p.stat().st_size for p in CKPT.iterdir())
+    assert size < 30e6, "the shipped weights stay small"
+    for cfg in CKPT.glob("*.json"):
+        json.loads(cfg.read_text())
+
+
+def test_it_dances_on_the_floor(engine_factory):
+    e = engine_factory()
+    frames = e.run_offline(30 * 8)
+    j = np.stack([f.joints for f in frames])[30:]
+    speed = mean_joint_speed(j, 30)
+    assert speed.mean() > 0.15, "the body moves to the music"
+    assert j[..., 1].min() > -0.05, "nothing sinks into the floor"
+    assert np.percentile(j[:, [7, 8, 10, 11], 1].min(1), 90) < 0.12, "a foot is on the floor most of the time"
+    assert np.abs(j).max() < 20, "no explosion"
+
+
+def test_turning_the_knobs_does_not_make_the_body_jump(engine_factory):
+    e = engine_factory()
+    frames = e.run_offline(120)
+    calm = np.stack([f.joints for f in frames])
+    base = np.linalg.norm(np.diff(calm, axis=0), axis=-1).max()
+    for change in ({"window": 6}, {"guidance": 4.0, "l_ctx": 4}, {"sampler": "cfg"}, {"encoder": "librosa"},
+                   {"window": 14, "steps": 2}, {"seed": 7}):
+        e.set_controls(**change)
+        frames += e.run_offline(30)
+    j = np.stack([f.joints for f in frames])
+    step = np.linalg.norm(np.diff(j, axis=0), axis=-1).max()
+    idx = [f.index for f in frames]
+    assert idx == list(range(idx[0], idx[0] + len(idx))), "every music frame once, in order"
+    assert step < max(2.5 * base, 0.25), f"largest joint step {step:.3f} m vs {base:.3f} m without changes"
