@@ -19,7 +19,7 @@ def _bench_music(seconds: float, seed: int = 0) -> np.ndarray:
     """A synthesized track with tempo and style changes, long enough for ``seconds``."""
     from core.data.synth import synthesize_track
 
-    track = synthesize_track(seed=seed, seconds=seconds + 2)
+    track = synthesize_track(seed, seconds + 2)
     return np.asarray(track.audio, dtype=np.float32)
 
 

@@ -9,6 +9,8 @@ from core.motion.skeleton import PARENTS
 
 def global_rotations(rotations, parents=PARENTS):
     """Compose parent-relative rotations (..., J, 3, 3) into world rotations (..., J, 3, 3)."""
+    if isinstance(rotations, np.ndarray) and rotations.ndim == 3:
+        return _fk_pose(rotations, np.zeros(3), None, parents)[1]
     is_np = isinstance(rotations, np.ndarray)
     R = torch.from_numpy(rotations) if is_np else rotations
     out = [R[..., 0, :, :]]
@@ -21,6 +23,8 @@ def global_rotations(rotations, parents=PARENTS):
 def forward_kinematics(rotations, root, offsets, parents=PARENTS):
     """World joint positions (..., J, 3) from parent-relative rotations (..., J, 3, 3), the
     pelvis translation (..., 3) and rest offsets (J, 3). The root's rotation is global."""
+    if isinstance(rotations, np.ndarray) and rotations.ndim == 3:
+        return _fk_pose(rotations, np.asarray(root), np.asarray(offsets), parents)[0]
     is_np = isinstance(rotations, np.ndarray)
     R = torch.from_numpy(rotations) if is_np else rotations
     t = torch.as_tensor(root, dtype=R.dtype)
@@ -33,3 +37,19 @@ def forward_kinematics(rotations, root, offsets, parents=PARENTS):
         G.append(G[p] @ R[..., j, :, :])
     J = torch.stack(P, -2)
     return J.numpy() if is_np else J
+
+
+def _fk_pose(R: np.ndarray, root: np.ndarray, offsets: np.ndarray | None, parents) -> tuple[np.ndarray, np.ndarray]:
+    """One pose in plain numpy: the engine's per-frame path, where torch's per-op overhead
+    (about 10 us a call) would cost more than the arithmetic."""
+    J = R.shape[0]
+    G = np.empty_like(R)
+    P = np.empty((J, 3), dtype=R.dtype)
+    G[0] = R[0]
+    P[0] = root
+    for j in range(1, J):
+        p = parents[j]
+        G[j] = G[p] @ R[j]
+        if offsets is not None:
+            P[j] = P[p] + G[p] @ offsets[j]
+    return P, G

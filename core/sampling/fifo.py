@@ -114,8 +114,7 @@ class StreamingSampler:
         B, N, _ = x.shape
         if p.sampler == "tg":
             # The trapezoid re-noises the clean history; the window keeps its own levels.
-            t = torch.arange(N, dtype=self.dtype)
-            k_hist = trap_schedule(t, float(N - 1), p.window, p.l_ctx, p.l_hist).expand(B, N)
+            k_hist = self._trap_levels(N, p).expand(B, N)
             k_trap = torch.where(k > 0, k, k_hist)
             eps2 = self._noise(B, N)
             kt = k_trap[..., None]
@@ -131,6 +130,16 @@ class StreamingSampler:
             v = self.model.velocity(xs, ks, cs, null)
         v_uncond, v_cond = v[:B], v[B:]
         return v_uncond + p.guidance * (v_cond - v_uncond)
+
+    def _trap_levels(self, N: int, p: SamplerParams) -> torch.Tensor:
+        """Trapezoid levels over a buffer of N tokens (cached: they only change with N and
+        the knobs)."""
+        key = (N, p.window, p.l_ctx, p.l_hist)
+        if getattr(self, "_trap_key", None) != key:
+            t = torch.arange(N, dtype=self.dtype)
+            self._trap_cache = trap_schedule(t, float(N - 1), p.window, p.l_ctx, p.l_hist)
+            self._trap_key = key
+        return self._trap_cache
 
     def step(self, c_new: torch.Tensor) -> list[tuple[int, torch.Tensor]]:
         """Append the newest frame's music feature (B, Dc), take one solver step of 1/l over
