@@ -316,6 +316,10 @@ class Studio:
                     self.stage.show(frame, self.robot.poses())
                     self._shown = frame
                     self._shown_times.append(time.monotonic())
+                # The music timeline runs on the clock, not on the engine: if the model lags
+                # (a busy CPU), the listener still hears the track without gaps.
+                if hasattr(self.program, "ensure"):
+                    self.program.ensure(int(self.clock.now_samples()))
                 now = time.monotonic()
                 if now >= next_panel:
                     next_panel = now + 0.25

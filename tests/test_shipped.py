@@ -55,17 +55,17 @@ def test_it_dances_on_the_floor(engine_factory):
     assert np.abs(j).max() < 20, "no explosion"
 
 
-def test_turning_the_knobs_does_not_make_the_body_jump(engine_factory):
+@pytest.mark.parametrize("change", [{"window": 6}, {"window": 14, "steps": 2}, {"guidance": 4.0, "l_ctx": 4},
+                                    {"sampler": "cfg"}, {"encoder": "librosa"}, {"seed": 7}])
+def test_turning_a_knob_does_not_make_the_body_jump(engine_factory, change):
     e = engine_factory()
-    frames = e.run_offline(120)
+    frames = e.run_offline(90)
     calm = np.stack([f.joints for f in frames])
     base = np.linalg.norm(np.diff(calm, axis=0), axis=-1).max()
-    for change in ({"window": 6}, {"guidance": 4.0, "l_ctx": 4}, {"sampler": "cfg"}, {"encoder": "librosa"},
-                   {"window": 14, "steps": 2}, {"seed": 7}):
-        e.set_controls(**change)
-        frames += e.run_offline(30)
-    j = np.stack([f.joints for f in frames])
+    e.set_controls(**change)
+    frames += e.run_offline(20)
+    j = np.stack([f.joints for f in frames[89:]])
     step = np.linalg.norm(np.diff(j, axis=0), axis=-1).max()
     idx = [f.index for f in frames]
     assert idx == list(range(idx[0], idx[0] + len(idx))), "every music frame once, in order"
-    assert step < max(2.5 * base, 0.25), f"largest joint step {step:.3f} m vs {base:.3f} m without changes"
+    assert step < max(1.5 * base, 0.1), f"largest joint step {step:.3f} m after {change} vs {base:.3f} m before"

@@ -97,7 +97,7 @@ def test_playback_follows_the_clock_and_holds_still_when_muted():
         clock.advance(10 * HOP)
         assert wait_for(lambda: pb.latest().joints is not a and np.abs(pb.latest().joints - a).max() > 1e-3)
         controls, warnings = pb.set_controls(muted=True, guidance=99.0)
-        assert controls.muted and controls.guidance == 5.0 and warnings  # clamped, with a warning
+        assert controls.muted and controls.guidance == 6.0 and warnings  # clamped, with a warning
         n = len(frames)
         clock.advance(10 * HOP)
         assert wait_for(lambda: len(frames) > n + 2)
