@@ -21,7 +21,6 @@ from core.motion.skeleton import PARENTS, REST_OFFSETS, pelvis_height, rest_join
 AVATAR_X = -0.75
 ROBOT_X = 0.75
 # MuJoCo (x forward, y left, z up) -> studio world (x left, y up, z forward).
-ZUP_TO_YUP = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 
 
 # --------------------------------------------------------------------------- small math
@@ -190,51 +189,17 @@ def _merge_per_body(items: list[tuple[int, str, np.ndarray, np.ndarray, Any]], n
     return out
 
 
-def _g1_from_mjcf() -> tuple[list[RobotBodyMesh], tuple[np.ndarray, np.ndarray]]:
-    """Fallback without ``robot.visual``: read ``assets/g1/g1.xml`` directly, rest pose at qpos0."""
-    import mujoco
-
-    model = mujoco.MjModel.from_xml_path(str(Path(__file__).resolve().parents[1] / "assets" / "g1" / "g1.xml"))
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    items = []
-    for g in range(model.ngeom):
-        if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH or model.geom_contype[g] or model.geom_conaffinity[g]:
-            continue
-        mid = model.geom_dataid[g]
-        va, vn = model.mesh_vertadr[mid], model.mesh_vertnum[mid]
-        fa, fn = model.mesh_faceadr[mid], model.mesh_facenum[mid]
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, model.geom_quat[g])
-        V = model.mesh_vert[va : va + vn].astype(np.float64) @ R.reshape(3, 3).T + model.geom_pos[g]
-        items.append((int(model.geom_bodyid[g]), "", V, model.mesh_face[fa : fa + fn], None))
-    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}" for b in range(model.nbody)]
-    P = data.xpos @ ZUP_TO_YUP.T
-    P[:, 1] -= 0.0 if P.shape[0] == 0 else min(0.0, float(P[1:, 1].min()) - 0.05)
-    Q = np.stack([mat_to_wxyz(ZUP_TO_YUP @ data.xmat[b].reshape(3, 3)) for b in range(model.nbody)])
-    return _merge_per_body(items, names), (P, Q)
-
-
 def load_robot_meshes() -> tuple[list[RobotBodyMesh], tuple[np.ndarray, np.ndarray] | None, list[str]]:
     """Per-body G1 meshes and a standing rest pose (positions (B,3), wxyz (B,4), y-up world),
-    from ``robot.visual`` (else straight from ``assets/g1``)."""
-    notes: list[str] = []
+    from ``robot.visual``; on failure, none and a note for the page."""
     try:
         from robot.retarget import standing_qpos
         from robot.visual import G1Poser, body_names, g1_visual_meshes
 
         meshes = _merge_per_body(list(g1_visual_meshes()), body_names())
-        return meshes, G1Poser().poses_yup(standing_qpos()), notes
-    except ImportError:
-        pass
+        return meshes, G1Poser().poses_yup(standing_qpos()), []
     except Exception as e:
-        notes.append(f"robot.visual failed ({type(e).__name__}: {e}); the G1 is read from assets/g1.")
-    try:
-        meshes, rest = _g1_from_mjcf()
-        return meshes, rest, notes
-    except Exception as e:
-        notes.append(f"The G1 model could not be loaded ({type(e).__name__}: {e}).")
-        return [], None, notes
+        return [], None, [f"The G1 model could not be loaded ({type(e).__name__}: {e})."]
 
 
 # --------------------------------------------------------------------------- the stage
