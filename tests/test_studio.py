@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import io
-import socket
 import time
 
 import numpy as np
@@ -12,6 +11,7 @@ import soundfile as sf
 from core.motion.io import load_motion
 from studio.audio import SR
 from studio.uploads import MAX_BYTES, UploadError, accept_upload, check_upload, sanitize_filename
+from _util import free_port, wait_for
 
 
 def wav_bytes(seconds: float = 1.0, freq: float = 440.0) -> bytes:
@@ -19,21 +19,6 @@ def wav_bytes(seconds: float = 1.0, freq: float = 440.0) -> bytes:
     buf = io.BytesIO()
     sf.write(buf, (0.3 * np.sin(2 * np.pi * freq * t)).astype(np.float32), SR, format="WAV")
     return buf.getvalue()
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_for(cond, timeout: float = 5.0, step: float = 0.05) -> bool:
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        if cond():
-            return True
-        time.sleep(step)
-    return False
 
 
 # --------------------------------------------------------------------------- uploads

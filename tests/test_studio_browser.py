@@ -10,13 +10,13 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
-import socket
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import soundfile as sf
+from _util import free_port, wait_for
 
 pytestmark = pytest.mark.browser
 
@@ -28,21 +28,6 @@ ROOT = Path(__file__).resolve().parents[1]
 if not Path(CHROMIUM).exists():  # `make test` installs it (apt-get install chromium)
     pytest.skip("needs Debian chromium at /usr/bin/chromium", allow_module_level=True)
 playwright_sync = pytest.importorskip("playwright.sync_api")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_for(cond, timeout: float = 5.0, step: float = 0.05) -> bool:
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        if cond():
-            return True
-        time.sleep(step)
-    return False
 
 
 @pytest.fixture(scope="module")

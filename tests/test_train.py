@@ -120,7 +120,7 @@ def test_resume_after_interrupt_matches_uninterrupted(corpus, tmp_path):
         assert torch.allclose(wa[k], wb[k], atol=1e-6), k
 
 
-def test_empty_data_folder_is_a_clear_error(tmp_path):
+def test_empty_data_folder_is_refused_with_a_clear_message(tmp_path):
     from core.train.train import train_vae
 
     (tmp_path / "empty").mkdir()
