@@ -85,3 +85,23 @@ def test_masked_loss_ignores_clean_tokens():
 def test_bad_prediction():
     with pytest.raises(ValueError, match="prediction"):
         Denoiser(DenoiserConfig(prediction="eps"))
+
+
+def test_the_frozen_inference_graph_matches_eager_and_is_dropped_when_weights_change():
+    m = make("x0", mlp_act="silu").eval()
+    for p in m.parameters():
+        p.data += 0.05 * torch.randn_like(p)
+    N = m.cfg.max_tokens
+    x, k, c = torch.randn(2, N, 6), torch.rand(2, N), torch.randn(2, N, 5)
+    null = torch.tensor([True, False])
+    with torch.no_grad():
+        assert m._frozen is None and torch.equal(m.fast_velocity(x, k, c, null), m.velocity(x, k, c, null))
+        m.warm_up(2)
+        assert len(m._frozen) == 1
+        assert torch.allclose(m.fast_velocity(x, k, c, null), m.velocity(x, k, c, null), atol=1e-6)
+        short = m.fast_velocity(x[:, 1:], k[:, 1:], c[:, 1:], null)  # a shorter buffer runs eager
+        assert torch.equal(short, m.velocity(x[:, 1:], k[:, 1:], c[:, 1:], null)) and len(m._frozen) == 1
+        other = make("x0", mlp_act="silu").eval()
+        m.load_state_dict(other.state_dict())  # new weights: the old graph must not be used
+        assert m._frozen is None
+        assert torch.equal(m.fast_velocity(x, k, c, null), other.velocity(x, k, c, null))

@@ -40,6 +40,7 @@ class DenoiserConfig:
     n_layers: int = 4
     n_heads: int = 4
     mlp_ratio: float = 2.0
+    mlp_act: str = "gelu_tanh"  # "gelu_tanh" | "silu" (silu: ~8x cheaper on CPU; the preset's choice)
     max_tokens: int = 40  # training crop length = the longest buffer (history 30 + window 10)
     prediction: str = "x0"  # "x0" | "v"
     k_min: float = 0.05  # clamp of k in v = (x - x0_hat) / max(k, k_min)
@@ -58,10 +59,19 @@ def timestep_embedding(k: torch.Tensor, dim: int, max_period: float = 10000.0) -
     return torch.cat([torch.cos(a), torch.sin(a)], dim=-1)
 
 
+def _activation(name: str):
+    if name == "gelu_tanh":
+        return lambda x: F.gelu(x, approximate="tanh")
+    if name == "silu":
+        return F.silu
+    raise ValueError(f"mlp_act must be 'gelu_tanh' or 'silu', got {name!r}")
+
+
 class Block(nn.Module):
-    def __init__(self, d: int, n_heads: int, mlp_ratio: float):
+    def __init__(self, d: int, n_heads: int, mlp_ratio: float, mlp_act: str = "gelu_tanh"):
         super().__init__()
         self.n_heads = n_heads
+        self.act = _activation(mlp_act)
         self.norm1 = nn.LayerNorm(d, elementwise_affine=False, eps=1e-6)
         self.qkv = nn.Linear(d, 3 * d)
         self.proj = nn.Linear(d, d)
@@ -80,7 +90,7 @@ class Block(nn.Module):
         a = F.scaled_dot_product_attention(q, k, v).transpose(1, 2).reshape(B, N, D)
         x = x + g1 * self.proj(a)
         h = self.norm2(x) * (1 + s2) + b2
-        return x + g2 * self.fc2(F.gelu(self.fc1(h), approximate="tanh"))
+        return x + g2 * self.fc2(self.act(self.fc1(h)))
 
 
 class Denoiser(nn.Module):
@@ -103,13 +113,14 @@ class Denoiser(nn.Module):
         self.ada = nn.Linear(d, 6 * d)  # cond_t -> shift/scale/gate, shared by all blocks
         nn.init.zeros_(self.ada.weight)
         nn.init.zeros_(self.ada.bias)
-        self.blocks = nn.ModuleList(Block(d, cfg.n_heads, cfg.mlp_ratio) for _ in range(cfg.n_layers))
+        self.blocks = nn.ModuleList(Block(d, cfg.n_heads, cfg.mlp_ratio, cfg.mlp_act) for _ in range(cfg.n_layers))
         self.norm_out = nn.LayerNorm(d, elementwise_affine=False, eps=1e-6)
         self.ada_out = nn.Linear(d, 2 * d)
         self.out = nn.Linear(d, cfg.latent_dim)
         for m in (self.ada_out, self.out):
             nn.init.zeros_(m.weight)
             nn.init.zeros_(m.bias)
+        self._frozen: dict | None = None  # inference graphs by input shape, after ``warm_up``
 
     def forward(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None) -> torch.Tensor:
         """Raw network output (x0_hat or v_hat by ``cfg.prediction``), (B, N, Dz).
@@ -145,6 +156,55 @@ class Denoiser(nn.Module):
         """v = dx/dk (B, N, Dz); Euler step x <- x - v * dk. See ``forward`` for arguments."""
         return self.to_velocity(self(x, k, c, null), x, k)
 
+    def fast_velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor) -> torch.Tensor:
+        """``velocity`` for inference: the same network traced and frozen by TorchScript once per
+        input shape (a streaming buffer has only a few), which fuses ops and drops the Python
+        dispatch that dominates a network this small (about 30% of a CPU forward).
+        Only after ``warm_up`` (the graphs hold the weights as constants, so a model whose
+        weights are still changing must not use them; ``train()``, ``load_state_dict`` and
+        ``.to()`` drop them), and only for the full buffer (``max_tokens``, the steady state):
+        the few shorter ones at the start of a stream run eager rather than each paying a
+        trace. Eager while training, under autograd, or when tracing fails."""
+        if (self._frozen is None or self.training or torch.is_grad_enabled()
+                or x.shape[1] != self.cfg.max_tokens):
+            return self.velocity(x, k, c, null)
+        key = (tuple(x.shape), tuple(null.shape), x.dtype)
+        fn = self._frozen.get(key)
+        if fn is None:
+            try:
+                import warnings
+
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    fn = torch.jit.freeze(torch.jit.trace(_Velocity(self).eval(), (x, k, c, null.to(torch.bool))))
+            except Exception:  # pragma: no cover - tracing is an optimisation only
+                fn = self.velocity
+            self._frozen[key] = fn
+        return fn(x, k, c, null.to(torch.bool))
+
+    def warm_up(self, batch: int) -> None:
+        """Freeze the weights for inference and trace the steady-state graph for ``batch`` rows
+        now (~0.1 s), not on a live tick. In-place weight edits after this are not seen."""
+        if self._frozen is None:
+            self._frozen = {}
+        N, p = self.cfg.max_tokens, next(self.parameters())
+        with torch.no_grad():
+            self.fast_velocity(torch.zeros(batch, N, self.cfg.latent_dim, dtype=p.dtype), torch.zeros(batch, N, dtype=p.dtype),
+                               torch.zeros(batch, N, self.cfg.music_dim, dtype=p.dtype), torch.zeros(batch, dtype=torch.bool))
+
+    def train(self, mode: bool = True):
+        if mode:
+            self._frozen = None  # weights will change: drop the traced graphs
+        return super().train(mode)
+
+    def _apply(self, fn, *args, **kwargs):
+        self._frozen = None
+        return super()._apply(fn, *args, **kwargs)
+
+    def load_state_dict(self, *args, **kwargs):
+        self._frozen = None
+        return super().load_state_dict(*args, **kwargs)
+
     def predict_x0(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None) -> torch.Tensor:
         out = self(x, k, c, null)
         return out if self.cfg.prediction == "x0" else x - k[..., None] * out
@@ -167,3 +227,14 @@ class Denoiser(nn.Module):
         err = (v_hat - v_target).pow(2).mean(-1)
         loss = (err * mask).sum() / mask.sum().clamp(min=1.0)
         return loss, {"loss": loss.item(), "frac_active": mask.mean().item()}
+
+
+class _Velocity(nn.Module):
+    """``Denoiser.velocity`` as a module's forward (what TorchScript traces)."""
+
+    def __init__(self, model: Denoiser):
+        super().__init__()
+        self.model = model
+
+    def forward(self, x, k, c, null):
+        return self.model.velocity(x, k, c, null)

@@ -126,8 +126,9 @@ class StreamingSampler:
             ks = torch.cat([k, k], 0)
         cs = torch.cat([c, c], 0)
         null = torch.cat([torch.ones(B, dtype=torch.bool), torch.zeros(B, dtype=torch.bool)])
+        velocity = getattr(self.model, "fast_velocity", self.model.velocity)
         with torch.no_grad():
-            v = self.model.velocity(xs, ks, cs, null)
+            v = velocity(xs, ks, cs, null)
         v_uncond, v_cond = v[:B], v[B:]
         return v_uncond + p.guidance * (v_cond - v_uncond)
 
