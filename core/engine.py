@@ -24,6 +24,7 @@ from core.audio import HOP, SR
 from core.motion.fk import forward_kinematics
 from core.motion.ik import ground_pose
 from core.motion.rep272 import StreamingDecoder272
+from core.model.vae import NumpyStreamingDecoder
 from core.motion.skeleton import REST_OFFSETS
 from core.sampling.fifo import SamplerParams, StreamingSampler
 
@@ -189,12 +190,20 @@ class Engine:
         enc = self._encoder(ctl.encoder)
         self.enc_stream = enc.stream()
         silence = enc.encode_offline(np.zeros(HOP * 8, dtype=np.float32))[-1]
+        for d in b.denoisers.values():  # trace the steady-state graphs now, not on a live tick
+            if not d.training:
+                d.warm_up(2)  # both guidance branches of one stream
         self.sampler = StreamingSampler(
             den, latent_dim=int(den.cfg.latent_dim), music_dim=int(den.cfg.music_dim), max_tokens=self.max_tokens,
             params=self._sampler_params(ctl), batch=1, seed=ctl.seed,
             init_latent=self._rest_latent(), init_music=torch.from_numpy(np.asarray(silence, dtype=np.float32)),
         )
-        self.vae_state = b.vae.init_decode_state(1)
+        if getattr(self, "_vae_decoder", None) is None or self._vae_decoder_of is not b.vae:
+            self._vae_decoder = NumpyStreamingDecoder(b.vae)  # weights frozen here, once per model
+            self._vae_decoder_of = b.vae
+        self._vae_decoder.reset(1)
+        self._latent_std = np.asarray(b.latent_std, dtype=np.float32).reshape(-1)
+        self._latent_mean = np.asarray(b.latent_mean, dtype=np.float32).reshape(-1)
         self.decoder = StreamingDecoder272()
         self._applied = ctl
 
@@ -307,10 +316,9 @@ class Engine:
     def _decode(self, z: torch.Tensor, index: int) -> dict:
         """Emitted latent -> VAE (causal, streaming) -> 272-D -> heading integration -> FK."""
         b = self.bundle
-        with torch.no_grad():
-            zz = z * torch.as_tensor(b.latent_std) + torch.as_tensor(b.latent_mean)
-            m, self.vae_state = b.vae.decode_step(zz.float(), self.vae_state)
-        feat = b.normalizer.denormalize(m[0].numpy().astype(np.float64))
+        zz = z.detach().cpu().numpy().astype(np.float32).reshape(1, -1) * self._latent_std + self._latent_mean
+        m = self._vae_decoder.step(zz)
+        feat = b.normalizer.denormalize(m[0].astype(np.float64))
         d = self.decoder.step(feat)
         rot, root = d["rotations"], d["root"]
         if self.foot_ik:  # land the rotation-driven legs on the position channels' feet

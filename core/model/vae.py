@@ -15,10 +15,12 @@ time with a bounded state: for each conv layer the last ``(kernel-1)*dilation`` 
 The encoder only runs in training (to make the latents the diffusion model learns), so it
 may look at the future: it is a small non-causal conv stack (``encoder_causal`` flips it).
 
-Loss: mean squared reconstruction error (normalized features) + ``w_vel`` times the
-squared error of frame differences (a small velocity term that suppresses decoder jitter
-the per-frame loss does not see) + ``kl_weight`` times the KL to N(0, I) averaged over
-latent dimensions.
+Loss: mean squared reconstruction error (normalized features) + ``w_vel`` and ``w_acc`` times
+the squared errors of first and second frame differences (they suppress decoder jitter the
+per-frame loss does not see) + ``kl_weight`` times the KL to N(0, I) averaged over latent
+dimensions. The 8 root channels (root displacement and heading change) are weighted by
+``w_root`` in every term: the decoder integrates them over the whole stream, so a small
+per-frame error there becomes world-space drift.
 """
 from __future__ import annotations
 
@@ -41,6 +43,8 @@ class VAEConfig:
     dec_kernel: int = 3
     kl_weight: float = 1e-3
     w_vel: float = 0.5
+    w_acc: float = 0.0  # weight of the squared error of second differences (decoder jitter)
+    w_root: float = 1.0  # extra weight of the 8 root channels (0:8): their errors integrate into drift
 
     @property
     def receptive_field(self) -> int:
@@ -111,11 +115,20 @@ class MotionVAE(nn.Module):
 
     def loss(self, m: torch.Tensor, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, float]]:
         m_hat, mu, logvar = self(m, generator)
-        rec = F.mse_loss(m_hat, m)
-        vel = F.mse_loss(m_hat[:, 1:] - m_hat[:, :-1], m[:, 1:] - m[:, :-1]) if m.shape[1] > 1 else rec * 0
+        w = torch.ones(m.shape[-1], device=m.device, dtype=m.dtype)
+        w[:8] = self.cfg.w_root
+        w = w / w.mean()
+
+        def wmse(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+            return ((a - b).pow(2) * w).mean()
+
+        rec = wmse(m_hat, m)
+        e = m_hat - m
+        vel = wmse(e[:, 1:], e[:, :-1]) if m.shape[1] > 1 else rec * 0
+        acc = ((e[:, 2:] - 2 * e[:, 1:-1] + e[:, :-2]).pow(2) * w).mean() if m.shape[1] > 2 else rec * 0
         kl = 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar).mean()
-        total = rec + self.cfg.w_vel * vel + self.cfg.kl_weight * kl
-        return total, {"rec": rec.item(), "vel": vel.item(), "kl": kl.item()}
+        total = rec + self.cfg.w_vel * vel + self.cfg.w_acc * acc + self.cfg.kl_weight * kl
+        return total, {"rec": rec.item(), "vel": vel.item(), "acc": acc.item(), "kl": kl.item()}
 
     # -- streaming -----------------------------------------------------------------
     def init_decode_state(self, batch: int, device=None, dtype=torch.float32) -> list[torch.Tensor]:
@@ -132,3 +145,51 @@ class MotionVAE(nn.Module):
             h, buf = blk.step(h, buf)
             new_state.append(buf)
         return self.dec_out(self.dec_norm(h)), new_state
+
+
+class NumpyStreamingDecoder:
+    """``MotionVAE.decode_step`` for the live engine, in numpy float32 from a frozen copy of the
+    decoder's weights. Hand-written because at one frame per call the network is a handful of
+    (1 x 3C) @ (3C x C) products, and PyTorch's per-op dispatch costs ~10x the arithmetic here
+    (1.7 ms vs ~0.2 ms a frame on a 2-core CPU). Same numbers as ``decode_step`` to float32
+    rounding (``tests/test_vae.py``)."""
+
+    def __init__(self, vae: MotionVAE, batch: int = 1):
+        import numpy as np
+
+        self._np = np
+        f32 = lambda t: t.detach().cpu().numpy().astype(np.float32)  # noqa: E731
+        self.w_in, self.b_in = f32(vae.dec_in.weight).T.copy(), f32(vae.dec_in.bias)
+        self.blocks = []
+        for blk in vae.dec:
+            w = f32(blk.conv.weight)  # (C_out, C_in, K): tap k multiplies x[t - (K-1-k) d]
+            w_flat = w.transpose(2, 1, 0).reshape(-1, w.shape[0]).copy()  # (K*C_in, C_out)
+            self.blocks.append((blk.dilation, blk.span, w_flat, f32(blk.conv.bias), f32(blk.proj.weight).T.copy(),
+                                f32(blk.proj.bias)))
+        self.ln_w, self.ln_b, self.ln_eps = f32(vae.dec_norm.weight), f32(vae.dec_norm.bias), float(vae.dec_norm.eps)
+        self.w_out, self.b_out = f32(vae.dec_out.weight).T.copy(), f32(vae.dec_out.bias)
+        self.channels = vae.cfg.channels
+        self.reset(batch)
+
+    def reset(self, batch: int = 1) -> None:
+        """Zero history (what ``decode`` pads with)."""
+        np = self._np
+        self.state = [np.zeros((batch, span, self.channels), np.float32) for _, span, *_ in self.blocks]
+
+    def step(self, z_t) -> "np.ndarray":  # noqa: F821
+        """z_t (B, Dz) -> m_t (B, 272) normalized features."""
+        from scipy.special import erf
+
+        np = self._np
+        h = np.asarray(z_t, dtype=np.float32) @ self.w_in + self.b_in
+        for i, (d, span, w_flat, b_conv, w_proj, b_proj) in enumerate(self.blocks):
+            seq = np.concatenate([self.state[i], h[:, None]], axis=1)  # (B, span+1, C)
+            taps = seq[:, ::d].reshape(h.shape[0], -1)  # (B, K*C), oldest tap first
+            a = taps @ w_flat + b_conv
+            a = 0.5 * a * (1.0 + erf(a * np.float32(0.7071067811865476)))
+            self.state[i] = seq[:, 1:]
+            h = h + a @ w_proj + b_proj
+        mu = h.mean(-1, keepdims=True)
+        var = ((h - mu) ** 2).mean(-1, keepdims=True)
+        h = (h - mu) / np.sqrt(var + self.ln_eps) * self.ln_w + self.ln_b
+        return h @ self.w_out + self.b_out

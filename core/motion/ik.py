@@ -8,33 +8,54 @@ on the positions; it is closed-form (no solver) and costs well under a milliseco
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from core.motion.fk import forward_kinematics, global_rotations
+from core.motion.fk import _fk_pose, forward_kinematics
 from core.motion.skeleton import PARENTS
 
 LEGS = ((1, 4, 7, 10), (2, 5, 8, 11))  # (hip, knee, ankle, toe), left then right
 
 
+# Small 3-vector helpers: numpy's cross/norm carry ~10 us of generality per call, and a
+# frame makes dozens of these calls (the engine runs this on every emitted frame).
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _norm(a: np.ndarray) -> float:
+    return math.sqrt(float(a[0]) ** 2 + float(a[1]) ** 2 + float(a[2]) ** 2)
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    return float(a[0]) * float(b[0]) + float(a[1]) * float(b[1]) + float(a[2]) * float(b[2])
+
+
 def _rodrigues(axis: np.ndarray, angle: float) -> np.ndarray:
-    x, y, z = axis
-    K = np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
+    x, y, z = float(axis[0]), float(axis[1]), float(axis[2])
+    s, c = math.sin(angle), math.cos(angle)
+    t = 1.0 - c
+    return np.array([[c + t * x * x, t * x * y - s * z, t * x * z + s * y],
+                     [t * x * y + s * z, c + t * y * y, t * y * z - s * x],
+                     [t * x * z - s * y, t * y * z + s * x, c + t * z * z]])
 
 
 def rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """The smallest rotation taking direction u to direction v."""
-    u = u / max(np.linalg.norm(u), 1e-12)
-    v = v / max(np.linalg.norm(v), 1e-12)
-    axis = np.cross(u, v)
-    s = np.linalg.norm(axis)
-    c = float(np.dot(u, v))
+    u = u / max(_norm(u), 1e-12)
+    v = v / max(_norm(v), 1e-12)
+    axis = _cross(u, v)
+    s = _norm(axis)
+    c = _dot(u, v)
     if s < 1e-9:
         if c > 0:
             return np.eye(3)
-        perp = np.cross(u, [1.0, 0, 0]) if abs(u[0]) < 0.9 else np.cross(u, [0, 1.0, 0])
-        return _rodrigues(perp / np.linalg.norm(perp), np.pi)
-    return _rodrigues(axis / s, float(np.arctan2(s, c)))
+        perp = _cross(u, np.array([1.0, 0, 0])) if abs(u[0]) < 0.9 else _cross(u, np.array([0, 1.0, 0]))
+        return _rodrigues(perp / _norm(perp), math.pi)
+    return _rodrigues(axis / s, math.atan2(s, c))
 
 
 def fit_legs(rotations: np.ndarray, root: np.ndarray, offsets: np.ndarray, targets: np.ndarray) -> np.ndarray:
@@ -43,35 +64,32 @@ def fit_legs(rotations: np.ndarray, root: np.ndarray, offsets: np.ndarray, targe
     ``targets[toe]``. Only hips, knees and ankles change; the knee keeps its bending plane."""
     R = np.array(rotations, dtype=np.float64)
     off = np.asarray(offsets, dtype=np.float64)
-    G = global_rotations(R)
-    P = forward_kinematics(R, np.asarray(root, dtype=np.float64), off)
+    P, G = _fk_pose(R, np.asarray(root, dtype=np.float64), off, PARENTS)  # positions and world rotations at once
     for hip, knee, ankle, toe in LEGS:
         A, B, C, T = P[hip], P[knee], P[ankle], np.asarray(targets[ankle], dtype=np.float64)
-        l1, l2 = np.linalg.norm(off[knee]), np.linalg.norm(off[ankle])
-        d = np.clip(np.linalg.norm(T - A), abs(l1 - l2) + 1e-4, l1 + l2 - 1e-4)
+        l1, l2 = _norm(off[knee]), _norm(off[ankle])
+        d = min(max(_norm(T - A), abs(l1 - l2) + 1e-4), l1 + l2 - 1e-4)
         u, w = A - B, C - B
-        n = np.cross(u, w)
-        if np.linalg.norm(n) < 1e-9:  # straight leg: bend about the knee's own x axis
+        n = _cross(u, w)
+        if _norm(n) < 1e-9:  # straight leg: bend about the knee's own x axis
             n = G[knee][:, 0]
-        n = n / np.linalg.norm(n)
-        phi = np.arccos(np.clip(np.dot(u, w) / (np.linalg.norm(u) * np.linalg.norm(w)), -1, 1))
-        phi_star = np.arccos(np.clip((l1 * l1 + l2 * l2 - d * d) / (2 * l1 * l2), -1, 1))
+        n = n / _norm(n)
+        phi = math.acos(min(max(_dot(u, w) / (_norm(u) * _norm(w)), -1.0), 1.0))
+        phi_star = math.acos(min(max((l1 * l1 + l2 * l2 - d * d) / (2 * l1 * l2), -1.0), 1.0))
         K = _rodrigues(n, phi_star - phi)  # opens/closes the knee about its bending axis
         Gk = K @ G[knee]
         C1 = B + K @ w
         Q = rotation_between(C1 - A, T - A)  # swing the whole leg from the hip
         Gh = Q @ G[hip]
         Gk = Q @ Gk
-        C2 = A + Q @ (C1 - A)
         Ga = Q @ K @ G[ankle]
         aim = np.asarray(targets[toe], dtype=np.float64) - np.asarray(targets[ankle], dtype=np.float64)
-        if np.linalg.norm(aim) > 1e-6:
+        if _norm(aim) > 1e-6:
             Ga = rotation_between(Ga @ off[toe], aim) @ Ga
         R[hip] = G[PARENTS[hip]].T @ Gh
         R[knee] = Gh.T @ Gk
         R[ankle] = Gk.T @ Ga
         G[hip], G[knee], G[ankle] = Gh, Gk, Ga
-        del C2
     return R
 
 
