@@ -169,3 +169,25 @@ def test_cli_features_and_probe(tmp_path, corpus, capsys):
     assert main(["music", "probe", "--data", str(corpus), "--encoder", "librosa", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["librosa"]["dim"] == 38
+
+
+def test_vqpae_pulse_band_frequency_streams_like_offline_and_reads_a_click_tempo(music):
+    """The shipped preset's periodic frequency (Hann, zero padding, band, sharpened weights,
+    log2 feature): streaming == offline, and a channel that is a pure 2 Hz pulse reads 2 Hz."""
+    import torch
+
+    from core.audio.train import PRESETS
+    from core.audio.vqpae import PeriodicHead
+
+    cfg = VQPAEConfig(**{**PRESETS["default"]["model"]})
+    torch.manual_seed(0)
+    enc = VQPAEEncoder(VQPAE(cfg))
+    off = enc.encode_offline(music)
+    s = enc.stream()
+    rows = np.stack([s.step(music[i * HOP : (i + 1) * HOP]) for i in range(len(off))])
+    assert np.abs(rows - off).max() <= 1e-5
+    head = PeriodicHead(cfg).double()
+    t = np.arange(cfg.pae_window) / 30.0
+    for hz in (1.3, 2.0, 2.9):  # 78, 120, 174 bpm: sub-bin accuracy well inside 4 %
+        win = torch.from_numpy(np.sin(2 * np.pi * hz * t + 0.3))[None, None]
+        assert abs(float(head.frequency(win)) / hz - 1) < 0.01

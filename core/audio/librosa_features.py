@@ -226,5 +226,9 @@ class LibrosaEncoder:
     def stream(self) -> LibrosaStream:
         return LibrosaStream()
 
+    def tempo_readout(self, rows: np.ndarray) -> np.ndarray:
+        """bpm per row from the tempo channel (the stream's running estimate)."""
+        return 120.0 * 2.0 ** np.asarray(rows, dtype=np.float64)[:, SL_TEMPO].reshape(len(rows))
+
     def config(self) -> dict:
         return {"kind": "librosa", "n_fft": N_FFT, "n_mels": N_MELS, "n_mfcc": N_MFCC, "dim": DIM}

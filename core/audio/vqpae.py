@@ -60,6 +60,17 @@ class VQPAEConfig:
     codebook_size: int = 64
     pae_channels: int = 8  # K
     pae_window: int = 64  # N frames (~2.1 s)
+    # Frequency F of a periodic channel: a power-weighted mean frequency (DeepPhase) over the
+    # window's spectrum. The defaults are that plain estimate over every non-DC bin; the shipped
+    # preset sharpens it into a sub-bin peak estimate inside the musical pulse band (Hann
+    # window, zero padding to pae_fft points, weights P^pae_sharpness over [pae_fmin, pae_fmax]
+    # Hz), which a linear probe can read tempo from; the plain mean is biased towards mid-band.
+    pae_fft: int = 0  # FFT length for F (0: the window length, no padding)
+    pae_fmin: float = 0.0  # Hz; 0: no lower limit (DC is always excluded)
+    pae_fmax: float = 0.0  # Hz; 0: up to Nyquist
+    pae_sharpness: float = 1.0  # exponent of the power weights (1: DeepPhase's mean frequency)
+    pae_hann: bool = False
+    pae_log_freq: bool = False  # feature log2(F / 2 Hz) instead of F / 4 (tempo is multiplicative)
     decoder_hidden: int = 64
     commitment: float = 0.25
     ema_decay: float = 0.95
@@ -231,6 +242,26 @@ class ResidualVQ(nn.Module):
             r = r - self.embed[q][idx[:, q]]
 
 
+def _freq_grid(cfg: VQPAEConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Non-DC bin frequencies (Hz) of the F spectrum inside the band, and the band mask."""
+    n_fft = cfg.pae_fft or cfg.pae_window
+    if n_fft < cfg.pae_window:
+        raise ValueError(f"pae_fft={n_fft} is shorter than pae_window={cfg.pae_window}")
+    f = np.fft.rfftfreq(n_fft, d=1.0 / FPS)[1:]
+    band = np.ones(len(f), dtype=bool)
+    if cfg.pae_fmin > 0:
+        band &= f >= cfg.pae_fmin
+    if cfg.pae_fmax > 0:
+        band &= f <= cfg.pae_fmax
+    if not band.any():
+        raise ValueError(f"no FFT bin in the PAE band [{cfg.pae_fmin}, {cfg.pae_fmax}] Hz")
+    return f[band], band
+
+
+def _taper(cfg: VQPAEConfig) -> np.ndarray:
+    return np.hanning(cfg.pae_window) if cfg.pae_hann else np.ones(cfg.pae_window)
+
+
 class PeriodicHead(nn.Module):
     """FFT parameters (A, F, B) and FC phase over a causal window of the K periodic channels."""
 
@@ -242,8 +273,10 @@ class PeriodicHead(nn.Module):
         # FC_phase: one small linear map per channel from its window to (sx, sy).
         self.phase_w = nn.Parameter(torch.randn(K, N, 2) / math.sqrt(N))
         self.phase_b = nn.Parameter(torch.zeros(K, 2))
-        freqs = torch.fft.rfftfreq(N, d=1.0 / FPS)[1:]  # Hz, DC excluded
-        self.register_buffer("freqs", freqs.float(), persistent=False)
+        freqs, band = _freq_grid(cfg)
+        self.register_buffer("freqs", torch.from_numpy(freqs).float(), persistent=False)
+        self.register_buffer("band", torch.from_numpy(band), persistent=False)
+        self.register_buffer("taper", torch.from_numpy(_taper(cfg)).float(), persistent=False)
         s = (torch.arange(N, dtype=torch.float32) - (N - 1)) / FPS  # seconds, 0 at the window end
         self.register_buffer("s", s, persistent=False)
 
@@ -253,25 +286,35 @@ class PeriodicHead(nn.Module):
         spec = torch.fft.rfft(win, dim=-1)
         power = (spec.real.square() + spec.imag.square())[..., 1:]
         total = power.sum(-1)
-        freq = (power * self.freqs).sum(-1) / (total + 1e-8)
         amp = 2.0 * torch.sqrt(total + 1e-8) / N
+        freq = self.frequency(win)
         offset = spec.real[..., 0] / N
         sxy = torch.einsum("mkn,kno->mko", win, self.phase_w) + self.phase_b
         phi = torch.atan2(sxy[..., 1], sxy[..., 0]) / (2.0 * math.pi)
         return amp, freq, offset, phi
+
+    def frequency(self, win: torch.Tensor) -> torch.Tensor:
+        """F (Hz) of (M, K, N) windows: softmax(gamma log P) over the band = P^gamma / sum P^gamma."""
+        cfg = self.cfg
+        n_fft = cfg.pae_fft or win.shape[-1]
+        x = win - win.mean(-1, keepdim=True) if cfg.pae_hann else win
+        spec = torch.fft.rfft(x * self.taper.to(win.dtype), n=n_fft, dim=-1)
+        p = (spec.real.square() + spec.imag.square())[..., 1:][..., self.band]
+        w = torch.softmax(cfg.pae_sharpness * torch.log(p + 1e-12), dim=-1)
+        return (w * self.freqs.to(win.dtype)).sum(-1)
 
     def curves(self, amp: torch.Tensor, freq: torch.Tensor, offset: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:
         """f_pae over the window: (M, K, N)."""
         arg = 2.0 * math.pi * (freq[..., None] * self.s - phi[..., None])
         return amp[..., None] * torch.sin(arg) + offset[..., None]
 
-    @staticmethod
-    def features(amp: torch.Tensor, freq: torch.Tensor, offset: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:
+    def features(self, amp: torch.Tensor, freq: torch.Tensor, offset: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:
         """(M, K) params -> (M, 4K) per-frame features (layout in the module docstring)."""
         # The phase at s = 0 is -phi; encode it on the circle, scaled by A, so a vanishing
         # periodicity fades out smoothly instead of leaving a meaningless angle.
         ang = -2.0 * math.pi * phi
-        f = torch.stack([amp * torch.cos(ang), amp * torch.sin(ang), freq / 4.0, offset], dim=-1)
+        fq = torch.log2(freq.clamp_min(1e-3) / 2.0) if self.cfg.pae_log_freq else freq / 4.0
+        f = torch.stack([amp * torch.cos(ang), amp * torch.sin(ang), fq, offset], dim=-1)
         return f.flatten(-2)
 
 
@@ -400,7 +443,8 @@ class VQPAEStream:
         self._code_sq = (self._codes ** 2).sum(-1)
         self._w_z, self._b_z = npy(model.pae.proj.weight[:, :, 0]), npy(model.pae.proj.bias)
         self._phase_w, self._phase_b = npy(model.pae.phase_w), npy(model.pae.phase_b)
-        self._freqs = npy(model.pae.freqs)
+        self._freqs, self._band = _freq_grid(cfg)
+        self._taper = _taper(cfg)
         self.reset()
 
     def reset(self) -> None:
@@ -447,18 +491,30 @@ class VQPAEStream:
         zs = np.fft.rfft(zw, axis=-1)
         p = (zs.real ** 2 + zs.imag ** 2)[:, 1:]
         tot = p.sum(-1)
-        freq = (p * self._freqs).sum(-1) / (tot + 1e-8)
         amp = 2.0 * np.sqrt(tot + 1e-8) / N
+        freq = self._frequency(zw)
         off = zs.real[:, 0] / N
         sxy = np.einsum("kn,kno->ko", zw, self._phase_w) + self._phase_b
         phi = np.arctan2(sxy[:, 1], sxy[:, 0]) / (2.0 * math.pi)
         ang = -2.0 * math.pi * phi
-        feat = np.stack([amp * np.cos(ang), amp * np.sin(ang), freq / 4.0, off], -1).ravel()
+        fq = np.log2(np.maximum(freq, 1e-3) / 2.0) if cfg.pae_log_freq else freq / 4.0
+        feat = np.stack([amp * np.cos(ang), amp * np.sin(ang), fq, off], -1).ravel()
         k = int(np.argmax(amp))
         # Readout: the strongest periodic channel's frequency as a tempo, its phase as the beat.
         self._readout = {"bpm": float(freq[k]) * 60.0, "phase": float((-phi[k]) % 1.0),
                          "energy": float(mel.mean()), "codes": idx}
         return np.concatenate([total, feat]).astype(np.float32)
+
+    def _frequency(self, zw: np.ndarray) -> np.ndarray:
+        """``PeriodicHead.frequency`` in numpy (same formula, same float64 order of ops)."""
+        cfg = self.cfg
+        x = zw - zw.mean(-1, keepdims=True) if cfg.pae_hann else zw
+        spec = np.fft.rfft(x * self._taper, n=cfg.pae_fft or cfg.pae_window, axis=-1)
+        p = (spec.real ** 2 + spec.imag ** 2)[:, 1:][:, self._band]
+        a = cfg.pae_sharpness * np.log(p + 1e-12)
+        w = np.exp(a - a.max(-1, keepdims=True))
+        w /= w.sum(-1, keepdims=True)
+        return (w * self._freqs).sum(-1)
 
     def push(self, samples: np.ndarray) -> np.ndarray:
         samples = np.asarray(samples, dtype=np.float32).ravel()
@@ -553,6 +609,15 @@ class VQPAEEncoder:
 
     def stream(self) -> VQPAEStream:
         return VQPAEStream(self.model)
+
+    def tempo_readout(self, rows: np.ndarray) -> np.ndarray:
+        """bpm per row from the strongest periodic channel (what the stream's readout shows)."""
+        cfg = self.model.cfg
+        pae = np.asarray(rows, dtype=np.float64)[:, cfg.vq_dim:].reshape(len(rows), cfg.pae_channels, 4)
+        amp = np.hypot(pae[..., 0], pae[..., 1])
+        fq = pae[np.arange(len(rows)), amp.argmax(1), 2]
+        hz = 2.0 * 2.0 ** fq if cfg.pae_log_freq else 4.0 * fq
+        return hz * 60.0
 
     def config(self) -> dict:
         return {"kind": "vqpae", "checkpoint": self.checkpoint_dir, **self.model.cfg.to_dict(), "dim": self.dim}
