@@ -48,6 +48,9 @@ class StudioConfig:
     sound: bool = True  # False: never open a sound device (tests)
     folder: Path | None = None  # the studio's own folder (uploads); default studio_dir()
     robot_mode: str = "kinematic"
+    # torch CPU threads. One is as fast for the live network (a few small matmuls a tick) and
+    # leaves the other core to the web server, the robot simulation and the browser itself.
+    threads: int = 1
 
 
 class Studio:
@@ -57,6 +60,10 @@ class Studio:
         import viser
 
         self.config = config
+        if config.threads:
+            import torch
+
+            torch.set_num_threads(max(1, int(config.threads)))
         self.folder = Path(config.folder) if config.folder else studio_dir()
         self._lock = threading.RLock()
         self.errors: collections.deque[str] = collections.deque(maxlen=30)

@@ -162,3 +162,21 @@ def test_train_all_tiny_cli_with_real_music_encoders(corpus, tmp_path):
     b = load_bundle(out)
     assert set(b.denoisers) == {"vqpae", "librosa"} and b.ar is not None
     assert (out / "music.safetensors").exists()
+
+
+def test_event_crops_end_just_after_the_music_stops_or_restarts():
+    import numpy as np
+    import torch
+
+    from core.data.dataset import LatentCrops
+
+    T, N = 200, 16
+    z = [np.arange(T, dtype=np.float32)[:, None].repeat(2, 1)]  # the latent is its own frame index
+    c = [np.zeros((T, 3), np.float32)]
+    crops = LatentCrops(z, c, N, events=[np.array([120])], p_event=1.0, event_span=10)
+    zz, _ = crops.sample(64, torch.Generator().manual_seed(0))
+    newest = zz[:, -1, 0]
+    assert ((newest >= 120) & (newest < 130)).all()  # every crop's newest token just after the event
+    plain = LatentCrops(z, c, N, events=[np.array([120])], p_event=0.0)
+    newest = plain.sample(256, torch.Generator().manual_seed(0))[0][:, -1, 0]
+    assert ((newest < 120) | (newest >= 130)).any()

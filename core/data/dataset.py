@@ -35,6 +35,15 @@ class Clip:
     features: np.ndarray  # (T, 272) unnormalized
     audio: Path | None  # absolute path or None
     style: str = ""
+    silence: np.ndarray | None = None  # (K, 2) [start, end) frames of silent music, if annotated
+
+    def transitions(self) -> np.ndarray:
+        """Frames where the music stops or starts again (silence starts and ends)."""
+        if self.silence is None or len(self.silence) == 0:
+            return np.zeros(0, dtype=np.int64)
+        s = np.asarray(self.silence, dtype=np.int64).reshape(-1, 2)
+        ev = np.concatenate([s[:, 0], s[:, 1]])
+        return np.unique(ev[(ev > 0) & (ev < len(self.features))])
 
 
 def load_corpus(data_dir: str | Path, splits: Sequence[str] | None = ("train",)) -> list[Clip]:
@@ -55,7 +64,8 @@ def load_corpus(data_dir: str | Path, splits: Sequence[str] | None = ("train",))
         audio_path = None
         if audio:
             audio_path = Path(audio) if Path(audio).is_absolute() else data_dir / audio
-        clips.append(Clip(str(e["id"]), e.get("split", "train"), np.asarray(m.features, np.float32), audio_path, e.get("style", "")))
+        clips.append(Clip(str(e["id"]), e.get("split", "train"), np.asarray(m.features, np.float32), audio_path, e.get("style", ""),
+                          None if m.silence is None else np.asarray(m.silence, dtype=np.int64).reshape(-1, 2)))
     if not clips:
         raise ValueError(f"{data_dir}: no clips in split(s) {list(splits or [])} ({len(entries)} clips in other splits)")
     return clips
@@ -97,17 +107,38 @@ class FrameCrops(_Crops):
 
 
 class LatentCrops(_Crops):
-    """Crops ``(z (B, N, Dz), c (B, N, Dc))`` of normalized latents and raw music features."""
+    """Crops ``(z (B, N, Dz), c (B, N, Dc))`` of normalized latents and raw music features.
 
-    def __init__(self, latents: list[np.ndarray], music: list[np.ndarray], length: int):
-        pairs = []
-        for z, c in zip(latents, music):
+    With ``events`` (per clip, frames where the music stops or restarts) and ``p_event`` > 0,
+    that share of the rows is a crop whose newest token lies within ``event_span`` frames after
+    an event: the moments the model must react to music are rare in a corpus (a second or two
+    of silence per half minute), and without this the history alone predicts the window well
+    enough that the model keeps dancing into silence."""
+
+    def __init__(self, latents: list[np.ndarray], music: list[np.ndarray], length: int,
+                 events: list[np.ndarray] | None = None, p_event: float = 0.0, event_span: int = 45):
+        pairs, evs = [], []
+        for i, (z, c) in enumerate(zip(latents, music)):
             T = min(len(z), len(c))
             pairs.append([z[:T], c[:T]])
+            if T >= length:  # the clips _Crops keeps
+                e = np.zeros(0, np.int64) if events is None else np.asarray(events[i], np.int64)
+                evs.append(e[(e >= 0) & (e < T)])
         super().__init__(pairs, length, "latents")
+        self.p_event, self.event_span = float(p_event), int(event_span)
+        self.events = [(ci, int(e)) for ci, es in enumerate(evs) for e in es]
 
     def sample(self, batch, generator=None) -> tuple[torch.Tensor, torch.Tensor]:  # type: ignore[override]
         z, c = super().sample(batch, generator)
+        if self.p_event > 0 and self.events:
+            pick = torch.rand(batch, generator=generator) < self.p_event
+            which = torch.randint(len(self.events), (batch,), generator=generator)
+            after = torch.randint(self.event_span, (batch,), generator=generator)
+            for b in torch.nonzero(pick).flatten().tolist():
+                ci, e = self.events[int(which[b])]
+                start = min(max(e + int(after[b]) - self.length + 1, 0), int(self.n_positions[ci]) - 1)
+                zz, cc = self.arrays[ci]
+                z[b], c[b] = zz[start : start + self.length], cc[start : start + self.length]
         return z, c
 
 

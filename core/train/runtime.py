@@ -40,6 +40,7 @@ class TrainConfig:
     ema_decay: float = 0.999
     crop: int = 64  # frames per training crop (VAE, AR); the DF crop is DenoiserConfig.max_tokens
     p_short_crop: float = 0.0  # DF: fraction of steps trained on a shorter buffer (stream start)
+    p_event_crop: float = 0.0  # DF/AR: share of crops ending just after the music stops or restarts
     log_every: int = 25
     val_every: int = 250
     ckpt_every: int = 500

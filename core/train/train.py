@@ -56,23 +56,25 @@ PRESETS: dict[str, Preset] = {
         music_steps=10,
     ),
     # Sized for a shared 2-core CPU: each stage has a wall-clock budget (see TrainConfig.time_budget_s)
-    # and a step cap that an idle machine reaches at about the budget. Budgets: vae 7.5 min,
-    # df_vqpae 24 min, df_librosa 11.5 min, ar 3 min (+ music ~12 min, core.audio's) = ~58 min.
+    # and a step cap that an idle machine reaches at about the budget. Budgets: vae 10 min,
+    # df_vqpae 24 min, df_librosa 10 min, ar 3 min (+ music ~1.5 min, core.audio's) = ~49 min.
     "default": Preset(
-        vae=VAEConfig(channels=128, enc_layers=2, dec_dilations=(1, 2, 4, 8, 1, 2)),
-        vae_train=TrainConfig(steps=4000, batch=32, lr=1e-3, warmup=200, crop=64, val_every=500, ckpt_every=500,
-                              time_budget_s=450),
-        df=DenoiserConfig(),
+        vae=VAEConfig(channels=128, enc_layers=2, dec_dilations=(1, 2, 4, 8, 1, 2), w_vel=1.0, w_acc=4.0, w_root=10.0),
+        vae_train=TrainConfig(steps=6000, batch=32, lr=1e-3, warmup=200, crop=64, val_every=500, ckpt_every=500,
+                              time_budget_s=600),
+        # Sized for the live tick on a slow 2-core CPU: d=96 x 4 layers over 28 tokens (history 18 +
+        # window 10), SiLU MLP; both guidance branches in one forward take ~2.3 ms there.
+        df=DenoiserConfig(d_model=96, n_layers=4, n_heads=4, max_tokens=28, mlp_act="silu"),
         schedule=ScheduleConfig(),
         df_train={
-            "vqpae": TrainConfig(steps=8000, batch=32, lr=5e-4, warmup=300, p_short_crop=0.1, val_every=1000,
-                                 ckpt_every=500, time_budget_s=1440),
-            "librosa": TrainConfig(steps=4000, batch=32, lr=5e-4, warmup=300, p_short_crop=0.1, val_every=1000,
-                                   ckpt_every=500, time_budget_s=690),
+            "vqpae": TrainConfig(steps=40000, batch=32, lr=5e-4, warmup=300, p_short_crop=0.1, p_event_crop=0.25,
+                                 val_every=1000, ckpt_every=500, time_budget_s=1440),
+            "librosa": TrainConfig(steps=20000, batch=32, lr=5e-4, warmup=300, p_short_crop=0.1, p_event_crop=0.25,
+                                   val_every=1000, ckpt_every=500, time_budget_s=600),
         },
         ar=ARConfig(hidden=192),
-        ar_train=TrainConfig(steps=1500, batch=32, lr=1e-3, warmup=100, crop=64, val_every=500, ckpt_every=500,
-                             time_budget_s=180),
+        ar_train=TrainConfig(steps=1500, batch=32, lr=1e-3, warmup=100, crop=64, p_event_crop=0.25, val_every=500,
+                             ckpt_every=500, time_budget_s=180),
     ),
 }
 
@@ -196,7 +198,7 @@ def _latent_data(data_dir: Path, out_dir: Path, vae_dir: Path, music_dir: Path, 
     mus_va = music_features(val, enc.encode_offline, encoder, music_dir, cache) if val is not train else mus_tr
     if d.main:
         barrier(d)
-    return vae, lat(train), (lat(val) if val is not train else None), mus_tr, mus_va, len(train)
+    return vae, lat(train), (lat(val) if val is not train else None), mus_tr, mus_va, train
 
 
 def _music_stats(mus: list[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
@@ -224,11 +226,12 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
     data_dir, out_dir = Path(data_dir), Path(out_dir)
     vae_dir = Path(vae_dir) if vae_dir is not None else out_dir
     music_dir = Path(music_dir) if music_dir is not None else out_dir
-    vae, lat_tr, lat_va, mus_tr, mus_va, n_clips = _latent_data(data_dir, out_dir, vae_dir, music_dir, encoder, music_encoder, d)
+    vae, lat_tr, lat_va, mus_tr, mus_va, train_clips = _latent_data(data_dir, out_dir, vae_dir, music_dir, encoder, music_encoder, d)
+    n_clips = len(train_clips)
     cfg = replace(P.df, latent_dim=vae.cfg.latent_dim, music_dim=int(mus_tr[0].shape[1]), music_encoder=encoder,
                   prediction=prediction or P.df.prediction)
     sched = P.schedule if schedule == "hybrid" else replace(P.schedule, p_random=1.0, p_mono=0.0, p_trap=0.0)
-    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens)
+    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, [c.transitions() for c in train_clips], tc.p_event_crop)
     vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens) if lat_va is not None else crops
     torch.manual_seed(seed)
     model = Denoiser(cfg)
@@ -271,9 +274,10 @@ def train_ar(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
     data_dir, out_dir = Path(data_dir), Path(out_dir)
     vae_dir = Path(vae_dir) if vae_dir is not None else out_dir
     music_dir = Path(music_dir) if music_dir is not None else out_dir
-    vae, lat_tr, lat_va, mus_tr, mus_va, n_clips = _latent_data(data_dir, out_dir, vae_dir, music_dir, encoder, music_encoder, d)
+    vae, lat_tr, lat_va, mus_tr, mus_va, train_clips = _latent_data(data_dir, out_dir, vae_dir, music_dir, encoder, music_encoder, d)
+    n_clips = len(train_clips)
     cfg = replace(P.ar, latent_dim=vae.cfg.latent_dim, music_dim=int(mus_tr[0].shape[1]), music_encoder=encoder)
-    crops = LatentCrops(lat_tr, mus_tr, tc.crop)
+    crops = LatentCrops(lat_tr, mus_tr, tc.crop, [c.transitions() for c in train_clips], tc.p_event_crop)
     vcrops = LatentCrops(lat_va, mus_va, tc.crop) if lat_va is not None else crops
     torch.manual_seed(seed)
     model = ARBaseline(cfg)

@@ -25,6 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--schedule", default="hybrid", choices=["hybrid", "random"], help="training noise schedules (df)")
     p.add_argument("--budget-scale", type=float, default=1.0,
                    help="scale the default preset's wall-clock budgets (0 = no budget: run every step)")
+    p.add_argument("--threads", type=int, default=2, help="torch CPU threads per process (default 2)")
     p.add_argument("--fresh", action="store_true", help="ignore saved training state and start over")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=handler)
@@ -40,7 +41,7 @@ def handler(args: argparse.Namespace) -> int:
 
     resume = not args.fresh
     common = dict(preset=args.preset, device=args.device, seed=args.seed)
-    budget = dict(budget_scale=args.budget_scale)
+    budget = dict(budget_scale=args.budget_scale, threads=max(1, args.threads))
     if args.what == "vae":
         rep = T.train_vae(args.data, args.out, steps=args.steps, resume=resume, **common, **budget)
     elif args.what == "music":
