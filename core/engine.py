@@ -322,8 +322,9 @@ class Engine:
         d = self.decoder.step(feat)
         rot, root = d["rotations"], d["root"]
         if self.foot_ik:  # land the rotation-driven legs on the position channels' feet
-            rot, root = ground_pose(rot, root, self.offsets, d["joints"])
-        joints = forward_kinematics(rot, root, self.offsets)
+            rot, root, joints = ground_pose(rot, root, self.offsets, d["joints"], with_joints=True)
+        else:
+            joints = forward_kinematics(rot, root, self.offsets)
         return {"joints": joints.astype(np.float32), "rotations": rot.astype(np.float32),
                 "root": root.astype(np.float32), "offsets": self.offsets.astype(np.float32),
                 "features": feat.astype(np.float32), "joints_decoded": d["joints"].astype(np.float32)}

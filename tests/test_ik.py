@@ -32,3 +32,19 @@ def test_fit_legs_lands_the_feet_on_reachable_targets(rng):
             assert np.dot(toe_dir(J, a, t), toe_dir(targets, a, t)) > 0.999
         unchanged = [i for i in range(22) if i not in (1, 2, 4, 5, 7, 8)]
         assert np.allclose(fit[unchanged], R_guess[unchanged])
+
+
+def test_ground_pose_joints_are_fk_of_the_fitted_pose():
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from core.motion.fk import forward_kinematics
+    from core.motion.ik import ground_pose
+    from core.motion.skeleton import REST_OFFSETS
+
+    off = np.asarray(REST_OFFSETS, dtype=np.float64)
+    R = Rotation.from_rotvec(0.3 * Rotation.random(22, random_state=3).as_rotvec()).as_matrix()
+    root = np.array([0.2, 0.95, -0.1])
+    targets = forward_kinematics(R, root, off) + np.random.default_rng(0).normal(0, 0.03, (22, 3))
+    R2, root2, J = ground_pose(R, root, off, targets, with_joints=True)
+    assert np.abs(J - forward_kinematics(R2, root2, off)).max() < 1e-9

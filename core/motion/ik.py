@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from core.motion.fk import _fk_pose, forward_kinematics
+from core.motion.fk import _fk_pose
 from core.motion.skeleton import PARENTS
 
 LEGS = ((1, 4, 7, 10), (2, 5, 8, 11))  # (hip, knee, ankle, toe), left then right
@@ -62,6 +62,12 @@ def fit_legs(rotations: np.ndarray, root: np.ndarray, offsets: np.ndarray, targe
     """Parent-relative rotations (22, 3, 3) of one pose with each leg re-aimed so that FK puts
     the ankle on ``targets[ankle]`` (when the leg can reach it) and points the foot at
     ``targets[toe]``. Only hips, knees and ankles change; the knee keeps its bending plane."""
+    return _fit_legs(rotations, root, offsets, targets)[0]
+
+
+def _fit_legs(rotations, root, offsets, targets) -> tuple[np.ndarray, np.ndarray]:
+    """``fit_legs`` and FK's joint positions of the result (only the legs' joints move, so
+    they are updated along the chain instead of running FK again)."""
     R = np.array(rotations, dtype=np.float64)
     off = np.asarray(offsets, dtype=np.float64)
     P, G = _fk_pose(R, np.asarray(root, dtype=np.float64), off, PARENTS)  # positions and world rotations at once
@@ -90,21 +96,25 @@ def fit_legs(rotations: np.ndarray, root: np.ndarray, offsets: np.ndarray, targe
         R[knee] = Gh.T @ Gk
         R[ankle] = Gk.T @ Ga
         G[hip], G[knee], G[ankle] = Gh, Gk, Ga
-    return R
+        P[knee] = A + Gh @ off[knee]
+        P[ankle] = P[knee] + Gk @ off[ankle]
+        P[toe] = P[ankle] + Ga @ off[toe]
+    return R, P
 
 
 FEET = (7, 8, 10, 11)
 
 
-def ground_pose(rotations: np.ndarray, root: np.ndarray, offsets: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def ground_pose(rotations: np.ndarray, root: np.ndarray, offsets: np.ndarray, targets: np.ndarray,
+                with_joints: bool = False) -> tuple[np.ndarray, ...]:
     """``fit_legs``, then, if a leg still cannot reach, move the pelvis vertically so FK's
     lowest foot joint sits where the targets' lowest foot joint is (on the floor when the
-    targets stand on it), and fit the legs again. Returns (rotations, root)."""
+    targets stand on it), and fit the legs again. Returns (rotations, root), and FK's joint
+    positions of that pose as a third item with ``with_joints``."""
     root = np.array(root, dtype=np.float64)
-    R = fit_legs(rotations, root, offsets, targets)
-    J = forward_kinematics(R, root, np.asarray(offsets, dtype=np.float64))
+    R, J = _fit_legs(rotations, root, offsets, targets)
     dy = float(np.min(np.asarray(targets)[list(FEET), 1]) - J[list(FEET), 1].min())
     if abs(dy) > 1e-3:
         root[1] += dy
-        R = fit_legs(rotations, root, offsets, targets)
-    return R, root
+        R, J = _fit_legs(rotations, root, offsets, targets)
+    return (R, root, J) if with_joints else (R, root)
