@@ -33,7 +33,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         # F as a sub-bin spectral peak in the pulse band (45-210 bpm) over a 4.3 s window, and
         # log2 F as the feature: tempo becomes linearly readable (see VQPAEConfig.pae_fft).
         "model": {"pae_window": 128, "pae_fft": 512, "pae_fmin": 0.75, "pae_fmax": 3.5, "pae_sharpness": 4.0,
-                  "pae_hann": True, "pae_log_freq": True},
+                  "pae_hann": True, "pae_log_freq": True, "with_energy": True},
         "steps": 2000, "batch": 12, "windows": 3, "extra": 16, "lr": 2e-3, "val_every": 250, "val_batches": 4,
         "max_seconds": 420.0,
     },

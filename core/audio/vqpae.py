@@ -8,12 +8,13 @@
         phase phi = atan2(FC_phase(window)) / 2pi;   f_pae(s) = A sin(2pi(F s - phi)) + B
     decoder (training only): [f_pae curves; f_vq] -> the mel window (autoencoder loss).
 
-Per-frame output c_t (``dim = vq_dim + 4K``; default 32 + 4*8 = 64):
+Per-frame output c_t (``dim = vq_dim + 4K (+ 1)``; default 32 + 4*8 = 64, the shipped 65):
 
     [0 : vq_dim]                 f_vq (sum of the RVQ codewords)
     [vq_dim + 4k + 0, + 1]       A_k cos(2 pi phi_k), A_k sin(2 pi phi_k)   (phase at frame t)
     [vq_dim + 4k + 2]            F_k in Hz / 4 (a 120 bpm pulse is 2 Hz -> 0.5)
     [vq_dim + 4k + 3]            B_k
+    [vq_dim + 4K]                frame loudness, mean normalised log-mel (``with_energy``)
 
 Time s inside the window is in seconds with s = 0 at frame t (the window's last frame), so
 phi is the phase *now*. Row t depends on audio up to (t+1)*HOP only: receptive field
@@ -71,6 +72,10 @@ class VQPAEConfig:
     pae_sharpness: float = 1.0  # exponent of the power weights (1: DeepPhase's mean frequency)
     pae_hann: bool = False
     pae_log_freq: bool = False  # feature log2(F / 2 Hz) instead of F / 4 (tempo is multiplicative)
+    # Append the front end's frame loudness (mean normalised log-mel of frame t) to c_t. The
+    # learned branches look back 2-4 s (conv receptive field, PAE window), so on their own they
+    # tell "the music just stopped" only seconds later; this one fixed number tells it at once.
+    with_energy: bool = False
     decoder_hidden: int = 64
     commitment: float = 0.25
     ema_decay: float = 0.95
@@ -78,7 +83,7 @@ class VQPAEConfig:
 
     @property
     def dim(self) -> int:
-        return self.vq_dim + 4 * self.pae_channels
+        return self.vq_dim + 4 * self.pae_channels + int(self.with_energy)
 
     @property
     def conv_receptive_frames(self) -> int:
@@ -392,7 +397,10 @@ class VQPAE(nn.Module):
             t1 = min(T, t0 + chunk)
             win = zp[:, t0 : t1 + cfg.pae_window - 1].unfold(-1, cfg.pae_window, 1).transpose(0, 1)
             out.append(self.pae.features(*self.pae.params(win)))
-        return torch.cat([fvq, torch.cat(out, 0)], dim=-1)
+        parts = [fvq, torch.cat(out, 0)]
+        if cfg.with_energy:
+            parts.append(mel.mean(0)[:, None].to(fvq.dtype))
+        return torch.cat(parts, dim=-1)
 
     @torch.no_grad()
     def encode_audio(self, audio: np.ndarray) -> np.ndarray:
@@ -503,7 +511,8 @@ class VQPAEStream:
         # Readout: the strongest periodic channel's frequency as a tempo, its phase as the beat.
         self._readout = {"bpm": float(freq[k]) * 60.0, "phase": float((-phi[k]) % 1.0),
                          "energy": float(mel.mean()), "codes": idx}
-        return np.concatenate([total, feat]).astype(np.float32)
+        parts = [total, feat, [mel.mean()]] if cfg.with_energy else [total, feat]
+        return np.concatenate(parts).astype(np.float32)
 
     def _frequency(self, zw: np.ndarray) -> np.ndarray:
         """``PeriodicHead.frequency`` in numpy (same formula, same float64 order of ops)."""
@@ -613,7 +622,8 @@ class VQPAEEncoder:
     def tempo_readout(self, rows: np.ndarray) -> np.ndarray:
         """bpm per row from the strongest periodic channel (what the stream's readout shows)."""
         cfg = self.model.cfg
-        pae = np.asarray(rows, dtype=np.float64)[:, cfg.vq_dim:].reshape(len(rows), cfg.pae_channels, 4)
+        pae = np.asarray(rows, dtype=np.float64)[:, cfg.vq_dim: cfg.vq_dim + 4 * cfg.pae_channels]
+        pae = pae.reshape(len(rows), cfg.pae_channels, 4)
         amp = np.hypot(pae[..., 0], pae[..., 1])
         fq = pae[np.arange(len(rows)), amp.argmax(1), 2]
         hz = 2.0 * 2.0 ** fq if cfg.pae_log_freq else 4.0 * fq
