@@ -21,10 +21,10 @@ import numpy as np
 import torch
 
 from core.audio import HOP, SR
+from core.model.vae import NumpyStreamingDecoder
 from core.motion.fk import forward_kinematics
 from core.motion.ik import ground_pose
 from core.motion.rep272 import StreamingDecoder272
-from core.model.vae import NumpyStreamingDecoder
 from core.motion.skeleton import REST_OFFSETS
 from core.sampling.fifo import SamplerParams, StreamingSampler
 
