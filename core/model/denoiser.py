@@ -158,8 +158,8 @@ class Denoiser(nn.Module):
 
     def fast_velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor) -> torch.Tensor:
         """``velocity`` for inference: the same network traced and frozen by TorchScript once per
-        input shape (a streaming buffer has only a few), which fuses ops and drops the Python
-        dispatch that dominates a network this small (about 30% of a CPU forward).
+        batch size, which fuses ops and drops the Python dispatch that dominates a network
+        this small (about 30% of a CPU forward).
         Only after ``warm_up`` (the graphs hold the weights as constants, so a model whose
         weights are still changing must not use them; ``train()``, ``load_state_dict`` and
         ``.to()`` drop them), and only for the full buffer (``max_tokens``, the steady state):
@@ -168,6 +168,7 @@ class Denoiser(nn.Module):
         if (self._frozen is None or self.training or torch.is_grad_enabled()
                 or x.shape[1] != self.cfg.max_tokens):
             return self.velocity(x, k, c, null)
+        null = null.to(torch.bool)
         key = (tuple(x.shape), tuple(null.shape), x.dtype)
         fn = self._frozen.get(key)
         if fn is None:
@@ -176,11 +177,11 @@ class Denoiser(nn.Module):
 
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
-                    fn = torch.jit.freeze(torch.jit.trace(_Velocity(self).eval(), (x, k, c, null.to(torch.bool))))
+                    fn = torch.jit.freeze(torch.jit.trace(_Velocity(self).eval(), (x, k, c, null)))
             except Exception:  # pragma: no cover - tracing is an optimisation only
                 fn = self.velocity
             self._frozen[key] = fn
-        return fn(x, k, c, null.to(torch.bool))
+        return fn(x, k, c, null)
 
     def warm_up(self, batch: int) -> None:
         """Freeze the weights for inference and trace the steady-state graph for ``batch`` rows
