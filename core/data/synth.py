@@ -160,6 +160,15 @@ _SECTION_PLAN = (("intro", (2, 4)), ("verse", (4, 8)), ("build", (2, 4)), ("drop
                  ("breakdown", (2, 4)), ("verse", (4, 4)), ("build", (2, 2)), ("drop", (4, 8)), ("outro", (2, 4)))
 
 
+def _silence_seconds(rng: np.random.Generator) -> float:
+    """A gap's length: half are short breaks (0.8-3 s), half long pauses (3-9 s). The long ones
+    matter: a music window of a few seconds that holds nothing but silence (what the model hears
+    when a user mutes) must occur in training, or a long mute is out of distribution and the
+    model starts dancing again after a few seconds."""
+    lo, hi = (0.8, 3.0) if rng.random() < 0.5 else (3.0, 9.0)
+    return float(np.round(rng.uniform(lo, hi), 2))
+
+
 def random_spec(seed: int, seconds: float = 30.0, style: str | None = None, *, p_tempo: float = 0.12,
                 p_style: float = 0.1, p_silence: float = 0.12, p_cut: float = 0.08) -> TrackSpec:
     """A random track of ``seconds``: sections of one style with occasional tempo changes,
@@ -184,7 +193,7 @@ def random_spec(seed: int, seconds: float = 30.0, style: str | None = None, *, p
         if segs and rng.random() < p_cut:  # abrupt cut to silence after a random beat
             seg.beats = int(rng.integers(meter + 1, seg.beats + 1))
             segs.append(seg)
-            segs.append(Segment("silence", seconds=float(np.round(rng.uniform(0.8, 2.5), 2))))
+            segs.append(Segment("silence", seconds=_silence_seconds(rng)))
         else:
             segs.append(seg)
         total = sum(s.duration() for s in segs)
@@ -192,7 +201,7 @@ def random_spec(seed: int, seconds: float = 30.0, style: str | None = None, *, p
             break
         u = rng.random()
         if u < p_silence and segs[-1].kind == "music":
-            segs.append(Segment("silence", seconds=float(np.round(rng.uniform(0.8, 3.0), 2))))
+            segs.append(Segment("silence", seconds=_silence_seconds(rng)))
         elif u < p_silence + p_tempo:
             lo_b, hi_b = STYLES[style].bpm
             new = bpm * float(rng.choice([0.8, 0.88, 1.12, 1.25]))
