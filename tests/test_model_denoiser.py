@@ -96,12 +96,41 @@ def test_the_frozen_inference_graph_matches_eager_and_is_dropped_when_weights_ch
     null = torch.tensor([True, False])
     with torch.no_grad():
         assert m._frozen is None and torch.equal(m.fast_velocity(x, k, c, null), m.velocity(x, k, c, null))
-        m.warm_up(2)
-        assert len(m._frozen) == 1
+        m.warm_up(2)  # the velocity of 2 rows, and the TG and CFG steps of one stream
+        assert len(m._frozen) == 3
         assert torch.allclose(m.fast_velocity(x, k, c, null), m.velocity(x, k, c, null), atol=1e-6)
         short = m.fast_velocity(x[:, 1:], k[:, 1:], c[:, 1:], null)  # a shorter buffer runs eager
-        assert torch.equal(short, m.velocity(x[:, 1:], k[:, 1:], c[:, 1:], null)) and len(m._frozen) == 1
+        assert torch.equal(short, m.velocity(x[:, 1:], k[:, 1:], c[:, 1:], null)) and len(m._frozen) == 3
         other = make("x0", mlp_act="silu").eval()
         m.load_state_dict(other.state_dict())  # new weights: the old graph must not be used
         assert m._frozen is None
         assert torch.equal(m.fast_velocity(x, k, c, null), other.velocity(x, k, c, null))
+
+
+def test_the_frozen_guided_step_matches_the_eager_guided_step():
+    from core.sampling.guidance import guided_euler_step
+
+    m = make("x0", mlp_act="silu").eval()
+    for p in m.parameters():
+        p.data += 0.05 * torch.randn_like(p)
+    N = m.cfg.max_tokens
+    g = torch.Generator().manual_seed(3)
+    x, c, eps2 = torch.randn(1, N, 6, generator=g), torch.randn(1, N, 5, generator=g), torch.randn(1, N, 6, generator=g)
+    k = torch.cat([torch.zeros(1, N - 4), torch.arange(1, 5)[None] / 4.0], 1)  # history, then a window of 4
+    k_hist = torch.linspace(1.0, 0.0, N)
+    w, dt = torch.tensor(2.5), torch.tensor(0.25)
+    with torch.no_grad():
+        m.warm_up(2)
+        for tg in (True, False):
+            xf, kf = m.fast_guided_step(x, k, c, eps2, k_hist, w, dt, tg)
+            xe, ke = guided_euler_step(m.velocity, x, k, c, eps2, k_hist, w, dt, tg)
+            assert torch.equal(kf, ke) and torch.allclose(xf, xe, atol=1e-5)
+            assert torch.equal(kf[0, -4:], torch.tensor([0.0, 0.25, 0.5, 0.75]))  # the oldest reaches exactly 0
+            assert torch.equal(xf[:, : N - 4], x[:, : N - 4])  # clean history is not moved
+        # TG re-noises the history for the conditional branch only: it changes the step, CFG ignores eps2
+        a = m.fast_guided_step(x, k, c, eps2, k_hist, w, dt, True)[0]
+        b = m.fast_guided_step(x, k, c, -eps2, k_hist, w, dt, True)[0]
+        assert not torch.allclose(a, b)
+        a = m.fast_guided_step(x, k, c, eps2, k_hist, w, dt, False)[0]
+        b = m.fast_guided_step(x, k, c, -eps2, k_hist, w, dt, False)[0]
+        assert torch.equal(a, b)

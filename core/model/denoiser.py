@@ -183,15 +183,49 @@ class Denoiser(nn.Module):
             self._frozen[key] = fn
         return fn(x, k, c, null)
 
+    def fast_guided_step(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, eps2: torch.Tensor,
+                         k_hist: torch.Tensor, guidance: torch.Tensor, dt: torch.Tensor,
+                         tg: bool) -> tuple[torch.Tensor, torch.Tensor]:
+        """``core.sampling.guidance.guided_euler_step`` on this model: guidance mix, both
+        branches' forward and the Euler step as one frozen graph per (streams, mode), under the
+        same conditions as ``fast_velocity`` (after ``warm_up``, full buffer, inference);
+        otherwise the same function runs eagerly."""
+        from core.sampling.guidance import GuidedStep, guided_euler_step
+
+        args = (x, k, c, eps2, k_hist, guidance, dt)
+        if (self._frozen is None or self.training or torch.is_grad_enabled()
+                or x.shape[1] != self.cfg.max_tokens):
+            return guided_euler_step(self.velocity, *args, tg=tg)
+        key = ("guided", bool(tg), tuple(x.shape), x.dtype)
+        fn = self._frozen.get(key)
+        if fn is None:
+            try:
+                import warnings
+
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    fn = torch.jit.freeze(torch.jit.trace(GuidedStep(self, bool(tg)).eval(), args))
+            except Exception:  # pragma: no cover - tracing is an optimisation only
+                fn = lambda *a: guided_euler_step(self.velocity, *a, tg=tg)  # noqa: E731
+            self._frozen[key] = fn
+        return fn(*args)
+
     def warm_up(self, batch: int) -> None:
-        """Freeze the weights for inference and trace the steady-state graph for ``batch`` rows
-        now (~0.1 s), not on a live tick. In-place weight edits after this are not seen."""
+        """Freeze the weights for inference and trace the steady-state graphs for ``batch`` rows
+        (and, for an even ``batch``, the guided solver step of ``batch/2`` streams) now
+        (~0.1 s each), not on a live tick. In-place weight edits after this are not seen."""
         if self._frozen is None:
             self._frozen = {}
         N, p = self.cfg.max_tokens, next(self.parameters())
         with torch.no_grad():
             self.fast_velocity(torch.zeros(batch, N, self.cfg.latent_dim, dtype=p.dtype), torch.zeros(batch, N, dtype=p.dtype),
                                torch.zeros(batch, N, self.cfg.music_dim, dtype=p.dtype), torch.zeros(batch, dtype=torch.bool))
+            if batch % 2 == 0:  # the sampler's guided step for batch/2 streams, both samplers
+                S = batch // 2
+                x, c = torch.zeros(S, N, self.cfg.latent_dim, dtype=p.dtype), torch.zeros(S, N, self.cfg.music_dim, dtype=p.dtype)
+                k, kh, one = torch.zeros(S, N, dtype=p.dtype), torch.zeros(N, dtype=p.dtype), torch.ones((), dtype=p.dtype)
+                for tg in (True, False):
+                    self.fast_guided_step(x, k, c, x, kh, one, one, tg)
 
     def train(self, mode: bool = True):
         if mode:

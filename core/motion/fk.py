@@ -39,17 +39,37 @@ def forward_kinematics(rotations, root, offsets, parents=PARENTS):
     return J.numpy() if is_np else J
 
 
+def _depth_levels(parents) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Joints grouped by depth in the tree, as (joints, their parents) index arrays."""
+    parents = tuple(int(p) for p in parents)
+    depth = [0] * len(parents)
+    for j in range(1, len(parents)):
+        depth[j] = depth[parents[j]] + 1
+    out = []
+    for d in range(1, max(depth) + 1):
+        js = [j for j in range(len(parents)) if depth[j] == d]
+        out.append((np.array(js), np.array([parents[j] for j in js])))
+    return out
+
+
+_LEVELS: dict[tuple, list] = {}
+
+
 def _fk_pose(R: np.ndarray, root: np.ndarray, offsets: np.ndarray | None, parents) -> tuple[np.ndarray, np.ndarray]:
     """One pose in plain numpy: the engine's per-frame path, where torch's per-op overhead
-    (about 10 us a call) would cost more than the arithmetic."""
-    J = R.shape[0]
+    (about 10 us a call) would cost more than the arithmetic. Joints of one tree depth are
+    composed in one batched matmul (7 levels instead of 21 joints)."""
+    key = tuple(parents)
+    levels = _LEVELS.get(key)
+    if levels is None:
+        levels = _LEVELS[key] = _depth_levels(parents)
     G = np.empty_like(R)
-    P = np.empty((J, 3), dtype=R.dtype)
+    P = np.empty((R.shape[0], 3), dtype=R.dtype)
     G[0] = R[0]
     P[0] = root
-    for j in range(1, J):
-        p = parents[j]
-        G[j] = G[p] @ R[j]
+    for js, ps in levels:
+        Gp = G[ps]
+        G[js] = Gp @ R[js]
         if offsets is not None:
-            P[j] = P[p] + G[p] @ offsets[j]
+            P[js] = P[ps] + (Gp @ offsets[js][:, :, None])[:, :, 0]
     return P, G

@@ -45,17 +45,22 @@ def _rodrigues(axis: np.ndarray, angle: float) -> np.ndarray:
 
 def rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """The smallest rotation taking direction u to direction v."""
-    u = u / max(_norm(u), 1e-12)
-    v = v / max(_norm(v), 1e-12)
-    axis = _cross(u, v)
-    s = _norm(axis)
-    c = _dot(u, v)
+    # Plain floats until the one matrix is built: called several times per emitted frame.
+    ux, uy, uz = float(u[0]), float(u[1]), float(u[2])
+    vx, vy, vz = float(v[0]), float(v[1]), float(v[2])
+    nu = max(math.sqrt(ux * ux + uy * uy + uz * uz), 1e-12)
+    nv = max(math.sqrt(vx * vx + vy * vy + vz * vz), 1e-12)
+    ux, uy, uz, vx, vy, vz = ux / nu, uy / nu, uz / nu, vx / nv, vy / nv, vz / nv
+    ax, ay, az = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    s = math.sqrt(ax * ax + ay * ay + az * az)
+    c = ux * vx + uy * vy + uz * vz
     if s < 1e-9:
         if c > 0:
             return np.eye(3)
-        perp = _cross(u, np.array([1.0, 0, 0])) if abs(u[0]) < 0.9 else _cross(u, np.array([0, 1.0, 0]))
+        uu = np.array([ux, uy, uz])
+        perp = _cross(uu, np.array([1.0, 0, 0])) if abs(ux) < 0.9 else _cross(uu, np.array([0, 1.0, 0]))
         return _rodrigues(perp / _norm(perp), math.pi)
-    return _rodrigues(axis / s, math.atan2(s, c))
+    return _rodrigues((ax / s, ay / s, az / s), math.atan2(s, c))
 
 
 def fit_legs(rotations: np.ndarray, root: np.ndarray, offsets: np.ndarray, targets: np.ndarray) -> np.ndarray:
@@ -65,12 +70,16 @@ def fit_legs(rotations: np.ndarray, root: np.ndarray, offsets: np.ndarray, targe
     return _fit_legs(rotations, root, offsets, targets)[0]
 
 
-def _fit_legs(rotations, root, offsets, targets) -> tuple[np.ndarray, np.ndarray]:
+def _fit_legs(rotations, root, offsets, targets, fk: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``fit_legs`` and FK's joint positions of the result (only the legs' joints move, so
-    they are updated along the chain instead of running FK again)."""
+    they are updated along the chain instead of running FK again). ``fk``: FK's (positions,
+    world rotations) of ``rotations`` at ``root`` when the caller has them already."""
     R = np.array(rotations, dtype=np.float64)
     off = np.asarray(offsets, dtype=np.float64)
-    P, G = _fk_pose(R, np.asarray(root, dtype=np.float64), off, PARENTS)  # positions and world rotations at once
+    if fk is None:
+        P, G = _fk_pose(R, np.asarray(root, dtype=np.float64), off, PARENTS)  # positions and world rotations at once
+    else:
+        P, G = fk[0].copy(), fk[1].copy()
     for hip, knee, ankle, toe in LEGS:
         A, B, C, T = P[hip], P[knee], P[ankle], np.asarray(targets[ankle], dtype=np.float64)
         l1, l2 = _norm(off[knee]), _norm(off[ankle])
@@ -112,9 +121,12 @@ def ground_pose(rotations: np.ndarray, root: np.ndarray, offsets: np.ndarray, ta
     targets stand on it), and fit the legs again. Returns (rotations, root), and FK's joint
     positions of that pose as a third item with ``with_joints``."""
     root = np.array(root, dtype=np.float64)
-    R, J = _fit_legs(rotations, root, offsets, targets)
+    rotations = np.asarray(rotations, dtype=np.float64)
+    P0, G0 = _fk_pose(rotations, root, np.asarray(offsets, dtype=np.float64), PARENTS)
+    R, J = _fit_legs(rotations, root, offsets, targets, fk=(P0, G0))
     dy = float(np.min(np.asarray(targets)[list(FEET), 1]) - J[list(FEET), 1].min())
     if abs(dy) > 1e-3:
         root[1] += dy
-        R, J = _fit_legs(rotations, root, offsets, targets)
+        P0[:, 1] += dy  # a raised pelvis moves every joint by the same amount: no second FK
+        R, J = _fit_legs(rotations, root, offsets, targets, fk=(P0, G0))
     return (R, root, J) if with_joints else (R, root)

@@ -124,9 +124,27 @@ def matrix_to_6d(R: torch.Tensor) -> torch.Tensor:
     return R[..., :2, :].reshape(R.shape[:-2] + (6,))
 
 
-@_both
-def sixd_to_matrix(d6: torch.Tensor) -> torch.Tensor:
-    """(..., 6) to (..., 3, 3) by Gram-Schmidt on the two rows (pytorch3d's convention)."""
+def sixd_to_matrix(d6: Array) -> Array:
+    """(..., 6) to (..., 3, 3) by Gram-Schmidt on the two rows (pytorch3d's convention).
+    numpy in, numpy out without a round trip through torch: the engine decodes every frame
+    with this, and torch's per-call overhead there is larger than the arithmetic."""
+    if isinstance(d6, np.ndarray):
+        return _sixd_to_matrix_np(d6)
+    return _sixd_to_matrix_torch(d6)
+
+
+def _sixd_to_matrix_np(d6: np.ndarray) -> np.ndarray:
+    a1, a2 = d6[..., :3], d6[..., 3:]
+    b1 = a1 / np.maximum(np.sqrt((a1 * a1).sum(-1, keepdims=True)), 1e-12)
+    u = a2 - (b1 * a2).sum(-1, keepdims=True) * b1
+    b2 = u / np.maximum(np.sqrt((u * u).sum(-1, keepdims=True)), 1e-12)
+    x1, y1, z1 = b1[..., 0], b1[..., 1], b1[..., 2]
+    x2, y2, z2 = b2[..., 0], b2[..., 1], b2[..., 2]
+    b3 = np.stack([y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2], -1)
+    return np.stack([b1, b2, b3], -2)
+
+
+def _sixd_to_matrix_torch(d6: torch.Tensor) -> torch.Tensor:
     a1, a2 = d6[..., :3], d6[..., 3:]
     b1 = _normalize(a1)
     b2 = _normalize(a2 - (b1 * a2).sum(-1, keepdim=True) * b1)

@@ -24,6 +24,7 @@ from typing import Protocol
 import torch
 
 from core.model.schedules import mono_schedule, trap_schedule
+from core.sampling.guidance import guided_euler_step
 
 
 class VelocityModel(Protocol):
@@ -108,29 +109,23 @@ class StreamingSampler:
             self._relevel(params.window)
 
     # ------------------------------------------------------------------ core step
-    def _velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
-        """Guided velocity for the whole buffer; both branches in one batched forward."""
+    def _solver_step(self, dt: float) -> None:
+        """One guided Euler step of the whole buffer (``core.sampling.guidance``); through the
+        model's frozen graph where it has one."""
         p = self.params
-        B, N, _ = x.shape
-        if p.sampler == "tg":
-            # The trapezoid re-noises the clean history; the window keeps its own levels.
-            k_hist = self._trap_levels(N, p).expand(B, N)
-            k_trap = torch.where(k > 0, k, k_hist)
-            eps2 = self._noise(B, N)
-            kt = k_trap[..., None]
-            x_trap = torch.where((k == 0)[..., None], (1 - kt) * x + kt * eps2, x)
-            xs = torch.cat([x, x_trap], 0)
-            ks = torch.cat([k, k_trap], 0)
-        else:
-            xs = torch.cat([x, x], 0)
-            ks = torch.cat([k, k], 0)
-        cs = torch.cat([c, c], 0)
-        null = torch.cat([torch.ones(B, dtype=torch.bool), torch.zeros(B, dtype=torch.bool)])
-        velocity = getattr(self.model, "fast_velocity", self.model.velocity)
+        B, N, _ = self.x.shape
+        tg = p.sampler == "tg"
+        # TG re-noises the clean history to the trapezoid levels; CFG needs neither input.
+        k_hist = self._trap_levels(N, p) if tg else self.k[0]
+        eps2 = self._noise(B, N) if tg else self.x
+        g = torch.tensor(p.guidance, dtype=self.dtype)
+        d = torch.tensor(dt, dtype=self.dtype)
+        fast = getattr(self.model, "fast_guided_step", None)
         with torch.no_grad():
-            v = velocity(xs, ks, cs, null)
-        v_uncond, v_cond = v[:B], v[B:]
-        return v_uncond + p.guidance * (v_cond - v_uncond)
+            if callable(fast):
+                self.x, self.k = fast(self.x, self.k, self.c, eps2, k_hist, g, d, tg)
+            else:
+                self.x, self.k = guided_euler_step(self.model.velocity, self.x, self.k, self.c, eps2, k_hist, g, d, tg)
 
     def _trap_levels(self, N: int, p: SamplerParams) -> torch.Tensor:
         """Trapezoid levels over a buffer of N tokens (cached: they only change with N and
@@ -155,11 +150,7 @@ class StreamingSampler:
         self._append(self._noise(B, 1), c_new[:, None], torch.ones(B, 1, dtype=self.dtype))
         dt = 1.0 / (p.window * p.substeps)
         for _ in range(p.substeps):
-            v = self._velocity(self.x, self.k, self.c)
-            k_next = (self.k - dt).clamp_min(0.0)
-            k_next = torch.where(k_next < 1e-5, torch.zeros_like(k_next), k_next)
-            self.x = self.x - v * (self.k - k_next)[..., None]
-            self.k = k_next
+            self._solver_step(dt)
         if not torch.isfinite(self.x).all():
             self._nan_reset()
         self.tau += 1
