@@ -49,9 +49,15 @@ def test_beat_realign():
     j = standing(169)
     j[:, :, 0] += np.concatenate([[0.0], np.cumsum(step)])[:, None]
     # Beats after the switch at 40: 45 (7 from 52), 60 (8 from 52), 73, 94 (on motion beats).
-    assert beat_realign(j, [30, 45, 60, 73, 94, 115], 40) == 2
-    assert beat_realign(j, [52, 73], 40) == 0
+    # Motion beats after 40: 52, 73, 94, 115, 136, 157.
+    assert beat_realign(j, [30, 45, 60, 73, 94, 115], 40) == 2  # 73, 94, 115 on beats; 45 and 60 passed
+    assert beat_realign(j, [52, 73], 40, run=2) == 0
+    assert beat_realign(j, [52, 73], 40) is None  # 94 is on no beat: no run of three
     assert beat_realign(j, [45, 60, 66], 40) is None
+    # Half time: beats every 10.5 frames from 41.5, motion beats on every other one.
+    half = np.round(41.5 + 10.5 * np.arange(12)).astype(int)
+    assert beat_realign(j, half, 40) == 1  # 52 is the second beat
+    assert beat_realign(j, half + 5, 40) is None  # the same grid half a beat off: never aligned
 
 
 def test_foot_skating_share():

@@ -421,8 +421,11 @@ def responsiveness(checkpoint, corpus_dir: str | Path, controls: Controls = Cont
       level (median speed over the second half of A's first play) for 0.25 s;
     - ``restart_s``: after the resume, seconds until it stays above 50% of that level;
     - ``realign_beats`` / ``realign_s``: after the switch, B's beats (its annotated beats
-      placed at the switch) that pass before two consecutive ones each have a motion beat
-      within ±3 frames (``core.eval.streaming.beat_realign``), and the time of that beat;
+      placed at the switch) that pass before three consecutive motion beats each lie within
+      ±3 frames of one of them (``core.eval.streaming.beat_realign``; half time counts), and
+      the time of that beat; ``realign_beats_antiphase``, the same against B's beats shifted
+      by half a beat: the chance level of the count (a motion that follows B's beat aligns
+      later, or never, with the shifted grid);
     - ``bas_before`` (A, resumed part) and ``bas_after`` (B) against the played beats.
 
     Times are in music time (what the studio shows, its audio delayed by the latency); add
@@ -502,6 +505,9 @@ def responsiveness(checkpoint, corpus_dir: str | Path, controls: Controls = Cont
         res["realign_beats"] = ra
         after = beats_b[beats_b >= s]
         res["realign_s"] = None if ra is None or ra >= len(after) else float((after[ra] - s) / FPS)
+        period = float(np.median(np.diff(after))) if len(after) > 1 else 0.0
+        res["realign_beats_antiphase"] = (beat_realign(joints[:e], np.round(after + period / 2).astype(np.int64), s)
+                                          if period > 0 else None)
         for name, lo, hi, bt in (("bas_before", r, s, beats_a), ("bas_after", s, e, beats_b)):
             try:
                 res[name] = clip_bas(joints[lo:hi], bt[(bt >= lo) & (bt < hi)] - lo, proto)
@@ -522,6 +528,7 @@ def responsiveness(checkpoint, corpus_dir: str | Path, controls: Controls = Cont
         "stop_s": _stats([t["stop_s"] for t in trials]), "restart_s": _stats([t["restart_s"] for t in trials]),
         "realign_beats": _stats([t["realign_beats"] for t in trials]),
         "realign_s": _stats([t["realign_s"] for t in trials]),
+        "realign_beats_antiphase": _stats([t["realign_beats_antiphase"] for t in trials]),
         "bas_before": _stats([t["bas_before"] for t in trials]), "bas_after": _stats([t["bas_after"] for t in trials]),
         "trials": trials, "speed_curves": [np.round(c, 4).tolist() for c in curves], "fps": FPS, "warnings": warns,
     }

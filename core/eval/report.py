@@ -410,17 +410,27 @@ def comparison_paragraph(rows: Sequence[dict], resp: dict | None, lh: dict | Non
 
 # ----------------------------------------------------------------------------------- README
 def _responsiveness_md(resp: dict) -> str:
-    head = ["trial", "track A (bpm)", "track B (bpm)", "stop after mute (s)", "restart after resume (s)",
-            "beats to re-align", "re-align (s)", "BAS before switch", "BAS after switch"]
+    head = ["trial", "track A (bpm)", "track B (bpm)", "stop after mute (s)", "muted speed, last 1 s (% of dancing)",
+            "restart after resume (s)", "beats to re-align", "chance (half-beat grid)", "re-align (s)",
+            "BAS before switch", "BAS after switch"]
+
+    def pct(x):
+        return _f(None if x is None else 100.0 * x, 0)
+
     body = [[str(t["trial"]), f"{t['track_a']} ({t['bpm_a']:.0f})", f"{t['track_b']} ({t['bpm_b']:.0f})",
-             _f(t["stop_s"]), _f(t["restart_s"]), _f(t["realign_beats"]), _f(t["realign_s"]),
+             _f(t["stop_s"]), pct(t.get("muted_speed_ratio")), _f(t["restart_s"]), _f(t["realign_beats"]),
+             _f(t.get("realign_beats_antiphase")), _f(t["realign_s"]),
              _f(t["bas_before"], 3), _f(t["bas_after"], 3)] for t in resp["trials"]]
+    empty = {"mean": None, "median": None, "n_never": 0}
+    anti = resp.get("realign_beats_antiphase", empty)
+    muted = [t.get("muted_speed_ratio") for t in resp["trials"] if t.get("muted_speed_ratio") is not None]
     for stat in ("mean", "median"):
-        body.append([f"**{stat}**", "", ""] + [_f(resp[k][stat], 1 if k == "realign_beats" else 2) for k in
-                                               ("stop_s", "restart_s", "realign_beats", "realign_s")]
-                    + [_f(resp["bas_before"][stat], 3), _f(resp["bas_after"][stat], 3)])
-    body.append(["**never**", "", ""] + [str(resp[k]["n_never"]) for k in ("stop_s", "restart_s", "realign_beats", "realign_s")]
-                + ["", ""])
+        m = (np.mean(muted) if stat == "mean" else np.median(muted)) if muted else None
+        body.append([f"**{stat}**", "", "", _f(resp["stop_s"][stat], 2), pct(m), _f(resp["restart_s"][stat], 2),
+                     _f(resp["realign_beats"][stat], 1), _f(anti[stat], 1), _f(resp["realign_s"][stat], 2),
+                     _f(resp["bas_before"][stat], 3), _f(resp["bas_after"][stat], 3)])
+    body.append(["**never**", "", "", str(resp["stop_s"]["n_never"]), "", str(resp["restart_s"]["n_never"]),
+                 str(resp["realign_beats"]["n_never"]), str(anti["n_never"]), str(resp["realign_s"]["n_never"]), "", ""])
     return _table(head, body)
 
 
@@ -500,7 +510,8 @@ def write_readme(res: dict, out: Path) -> Path:
             "*Stop*: seconds after the mute until the mean joint speed stays below 10% of the dancing level (median "
             "speed over the second half of the first play) for 0.25 s. *Restart*: seconds after the resume until it "
             "stays above 50% of that level. *Re-align*: B's annotated beats (placed at the switch) that pass before "
-            "two consecutive beats each have a motion beat within ±3 frames. Times are music time (what the studio "
+            "three consecutive motion beats each lie within ±3 frames of one of them (half time counts); *chance*: the "
+            "same count against B's beats shifted by half a beat. Times are music time (what the studio "
             f"shows with its audio delayed by the latency); a live input adds {resp['latency_s'] * 1000:.0f} ms. "
             "*never* = did not happen within the part.",
             "",

@@ -67,20 +67,30 @@ def reaction_time(speed: np.ndarray, event_frame: int, kind: str = "stop", level
 
 
 def beat_realign(joints: np.ndarray, new_beats: np.ndarray, event_frame: int, tol: int = 3,
-                 run: int = 2) -> int | None:
-    """After a tempo switch at ``event_frame``: the number of music beats (of ``new_beats``, frame
-    indices, those ≥ event_frame) that pass before motion beats align again, i.e. the index of
-    the first beat that starts ``run`` consecutive beats each within ±``tol`` frames of a motion
-    beat. 0 = aligned from the first beat; None = never (or too few beats after the event)."""
+                 run: int = 3) -> int | None:
+    """After a tempo switch at ``event_frame``: how many music beats (of ``new_beats``, frame
+    indices, those >= event_frame) pass before the motion is on the new beat, i.e. the index
+    of the beat nearest the first of ``run`` consecutive motion beats (after the event) that
+    each lie within ±``tol`` frames of a new beat. 0 = on the beat from the first motion beat;
+    None = never (or too few beats or motion beats after the event).
+
+    Counted from the motion beats, not the music's: dancers take fast music in half time
+    (the corpus choreography does above 135 bpm), and Bailando's smoothing of the speed curve
+    (σ = 5 frames) leaves no minimum per beat above ~4 Hz anyway, so "a motion beat at every
+    music beat" would fail the ground truth itself. At fast tempi ±3 frames covers much of a
+    beat, so a run of chance hits is likely; compare with the same count against the new
+    beats shifted by half a beat (``core.eval.protocol.responsiveness`` reports both)."""
     beats = np.sort(np.asarray(new_beats, dtype=np.int64).reshape(-1))
     beats = beats[beats >= int(event_frame)]
     mb, _ = motion_beats(_joints(joints))
-    if beats.size < run or mb.size == 0:
+    mb = mb[mb >= int(event_frame)]
+    if beats.size == 0 or mb.size < run:
         return None
-    aligned = np.min(np.abs(beats[:, None] - mb[None, :]), axis=1) <= tol
-    for k in range(len(beats) - run + 1):
-        if aligned[k:k + run].all():
-            return int(k)
+    dist = np.abs(mb[:, None] - beats[None, :])
+    on = dist.min(axis=1) <= tol
+    for i in range(len(mb) - run + 1):
+        if on[i:i + run].all():
+            return int(np.argmin(dist[i]))
     return None
 
 
