@@ -25,6 +25,7 @@ from core.model.vae import NumpyStreamingDecoder
 from core.motion.fk import forward_kinematics
 from core.motion.ik import ground_pose
 from core.motion.rep272 import StreamingDecoder272
+from core.motion.smoothing import OneEuroPose
 from core.motion.skeleton import REST_OFFSETS
 from core.sampling.fifo import SamplerParams, StreamingSampler
 
@@ -119,7 +120,7 @@ class Engine:
 
     def __init__(self, bundle, program=None, clock=None, controls: Controls | None = None,
                  offsets: np.ndarray | None = None, music_checkpoint: str | Path | None = None,
-                 foot_ik: bool = True) -> None:
+                 foot_ik: bool = True, smoothing: bool = True) -> None:
         from core.audio.clock import MonotonicClock
         from core.audio.program import AudioProgram
 
@@ -128,6 +129,9 @@ class Engine:
         self.clock = clock if clock is not None else MonotonicClock()
         self.offsets = np.asarray(REST_OFFSETS if offsets is None else offsets, dtype=np.float64)
         self.foot_ik = foot_ik
+        # The jitter filter (core.motion.smoothing); an attribute, so it can be switched live.
+        self.smoothing = bool(smoothing)
+        self._smoother = OneEuroPose()
         self.music_checkpoint = music_checkpoint if music_checkpoint is not None else getattr(bundle, "music_checkpoint_dir", None)
         avail = tuple(k for k in ("vqpae", "librosa") if k in bundle.denoisers)
         if not avail:
@@ -205,6 +209,7 @@ class Engine:
         self._latent_std = np.asarray(b.latent_std, dtype=np.float32).reshape(-1)
         self._latent_mean = np.asarray(b.latent_mean, dtype=np.float32).reshape(-1)
         self.decoder = StreamingDecoder272()
+        self._smoother.reset()
         self._applied = ctl
 
     @staticmethod
@@ -319,6 +324,9 @@ class Engine:
         zz = z.detach().cpu().numpy().astype(np.float32).reshape(1, -1) * self._latent_std + self._latent_mean
         m = self._vae_decoder.step(zz)
         feat = b.normalizer.denormalize(m[0].astype(np.float64))
+        smoothed = self._smoother.step(feat)  # always stepped, so switching it on never jumps
+        if self.smoothing:
+            feat = smoothed
         d = self.decoder.step(feat)
         rot, root = d["rotations"], d["root"]
         if self.foot_ik:  # land the rotation-driven legs on the position channels' feet
