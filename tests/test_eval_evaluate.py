@@ -9,7 +9,7 @@ from core.motion.io import Motion, save_motion
 from core.motion.skeleton import REST_OFFSETS, rest_joints
 
 KEYS = {"fid_k", "fid_g", "div_k", "div_g", "div_k_gt", "div_g_gt", "bas", "fsr", "pfc",
-        "n_pred_clips", "n_gt_clips", "n_pred_frames", "n_gt_frames", "warnings"}
+        "n_pred_clips", "n_gt_clips", "n_pred_frames", "n_gt_frames", "dropped_columns", "warnings"}
 
 
 def dance_joints(T, seed, J=22):
@@ -176,3 +176,20 @@ def test_cli_eval_errors(dirs, capsys, tmp_path):
     assert "does not exist" in capsys.readouterr().err
     assert main(["eval", "report"]) == 2
     assert "--data" in capsys.readouterr().err
+
+
+def test_a_geometric_test_no_gt_clip_triggers_is_left_out_of_fid(tmp_path):
+    # GT clips stand still (every manual "fast"/"move" test is 0 in every GT clip); pred clips
+    # dance. The reference divides those columns by 1e-10; the default leaves them out.
+    gt, pred = tmp_path / "gt", tmp_path / "pred"
+    rng = np.random.default_rng(0)
+    for i in range(3):
+        still = np.repeat(dance_joints(2, i)[:1], 120, axis=0) + 1e-5 * rng.standard_normal((120, 22, 3))
+        write_npy(gt, f"g{i}", still)
+        write_npy(pred, f"p{i}", dance_joints(120, 10 + i))
+    drop = evaluate_dirs(pred, gt)
+    keep = evaluate_dirs(pred, gt, flat_columns="keep")
+    assert drop["dropped_columns"].get("geometric")
+    assert keep["fid_g"] > 1e6 * drop["fid_g"] and np.isfinite(drop["fid_g"])
+    with pytest.raises(ValueError, match="flat_columns"):
+        evaluate_dirs(pred, gt, flat_columns="ignore")

@@ -2,7 +2,7 @@
 
 - ``core.eval.features``: kinetic (AIST++) and manual/geometric (fairmotion) clip features.
 - ``core.eval.metrics``: FID, diversity, beat alignment (BAS), foot skating ratio (FSR), PFC.
-- ``core.eval.evaluate``: ``evaluate_dirs(pred_dir, gt_dir, music_dir, protocol)`` — what ``discoforcing eval`` prints.
+- ``core.eval.evaluate``: ``evaluate_dirs(pred_dir, gt_dir, music_dir, protocol, flat_columns)`` — what ``discoforcing eval`` prints.
 - ``core.eval.streaming``: reaction time, beat re-alignment and drift measurements for the live engine.
 - ``core.eval.protocol``: the streaming protocol (``generate_split``: the live engine on a corpus split,
   GT beats copied), ``responsiveness`` (mute / resume / tempo switch) and ``long_horizon`` (per-block drift).

@@ -131,13 +131,17 @@ def _length_warning(what: str, lengths: list[int]) -> str | None:
 
 
 def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Path | None = None,
-                  protocol: str = "bailando") -> dict[str, Any]:
+                  protocol: str = "bailando", flat_columns: str = "drop") -> dict[str, Any]:
     """All metrics for the clips in ``pred_dir`` against those in ``gt_dir`` (see module doc).
 
     Keys: ``fid_k``, ``fid_g``, ``div_k``, ``div_g``, ``div_k_gt``, ``div_g_gt``, ``bas``, ``fsr``,
-    ``pfc`` (float or None), ``n_pred_clips``, ``n_gt_clips``, ``n_pred_frames``, ``n_gt_frames``
-    and ``warnings`` (list of str).
+    ``pfc`` (float or None), ``n_pred_clips``, ``n_gt_clips``, ``n_pred_frames``, ``n_gt_frames``,
+    ``dropped_columns`` and ``warnings`` (list of str). ``flat_columns``: "drop" (default) leaves
+    feature columns that are constant over GT but not over pred out of FID and diversity;
+    "keep" is the reference's behaviour (their z-scores divide by 1e-10).
     """
+    if flat_columns not in ("drop", "keep"):
+        raise ValueError(f"flat_columns must be 'drop' or 'keep', got {flat_columns!r}")
     proto = M.get_protocol(protocol)
     pred_files = list_clips(pred_dir, "pred")
     gt_files = list_clips(gt_dir, "gt")
@@ -165,6 +169,23 @@ def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Pat
     feats_g = [M.clip_features(j, proto, nj) for j in gt_j]
     pk = np.stack([k for k, _ in feats_p]); pm = np.stack([m for _, m in feats_p])
     gk = np.stack([k for k, _ in feats_g]); gm = np.stack([m for _, m in feats_g])
+    # GT columns with zero spread (a geometric test no GT clip ever triggers, common with a
+    # dozen clips) make pred z-scores (x - mean) / 1e-10 explode and FID reach 1e16. The
+    # reference keeps them ("keep"); by default they are left out of FID and diversity and
+    # named in the warnings and in ``dropped_columns``.
+    dropped: dict[str, list[int]] = {}
+    for name, g, p_ in (("kinetic", gk, pk), ("geometric", gm, pm)):
+        flat = np.where(g.std(axis=0) == 0)[0]
+        bad = [int(i) for i in flat if np.any(p_[:, i] != g[0, i])]
+        if bad:
+            dropped[name] = bad
+            warns.append(f"{name} feature columns {bad} are constant over GT but not over pred: "
+                         + ("left out of fid/div" if flat_columns == "drop" else
+                            "their z-scores (divided by 1e-10, as the reference) dominate fid/div"))
+    if flat_columns == "drop":
+        keep_k = np.setdiff1d(np.arange(gk.shape[1]), dropped.get("kinetic", []))
+        keep_m = np.setdiff1d(np.arange(gm.shape[1]), dropped.get("geometric", []))
+        gk, pk, gm, pm = gk[:, keep_k], pk[:, keep_k], gm[:, keep_m], pm[:, keep_m]
     gk_n, pk_n = M.normalize_by_gt(gk, pk)
     gm_n, pm_n = M.normalize_by_gt(gm, pm)
     out: dict[str, Any] = {k: None for k in ("fid_k", "fid_g", "div_k", "div_g", "div_k_gt", "div_g_gt")}
@@ -183,14 +204,7 @@ def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Pat
         out["div_g_gt"] = M.average_pairwise_distance(gm_n)
     else:
         warns.append(f"diversity needs at least two gt clips (got {len(gt_j)}): div_k_gt, div_g_gt are null")
-    # GT columns with zero spread (e.g. a feature no GT clip ever triggers) make z-scores blow up
-    # for pred (x − mean) / 1e-10: the reference does the same; say so when it matters.
-    for name, g, p_ in (("kinetic", gk, pk), ("geometric", gm, pm)):
-        flat = np.where(g.std(axis=0) == 0)[0]
-        bad = [int(i) for i in flat if np.any(p_[:, i] != g[0, i])]
-        if bad:
-            warns.append(f"{name} feature columns {bad} are constant over GT but not over pred: their z-scores "
-                         f"(divided by 1e-10, as the reference) dominate fid/div")
+    out["dropped_columns"] = dropped if flat_columns == "drop" else {}
 
     # --- BAS
     scores = []

@@ -37,6 +37,9 @@ def register(subparsers) -> None:
     p.add_argument("--protocol", choices=("bailando", "lodge"), default=None,
                    help="bailando: 1200 frames, first-frame-root-relative; lodge (FineDance): 1024 frames, 22 joints, "
                         "body-local (default: bailando; for protocol/report: lodge on a FineDance corpus)")
+    p.add_argument("--flat-columns", choices=("drop", "keep"), default="drop",
+                   help="feature columns constant over GT but not over pred: leave out of FID/diversity (default) "
+                        "or keep them as the reference does (their z-scores divide by 1e-10)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     g = p.add_argument_group("protocol / report")
     g.add_argument("--data", help="corpus directory (index.json; synth or imported AIST++/FineDance)")
@@ -157,7 +160,7 @@ def handler(args: argparse.Namespace) -> int:
         paths = generate_split(args.data, args.split, args.out, bundle, ctl, max_clips=args.max_clips,
                                seconds_cap=args.seconds_cap, seed=args.seed, verbose=not args.json)
         ref, used = link_reference(args.data, "train", Path(args.out).parent / (Path(args.out).name + "_reference"))
-        result = evaluate_dirs(args.out, ref, protocol=args.protocol or protocol_for(args.data))
+        result = evaluate_dirs(args.out, ref, protocol=args.protocol or protocol_for(args.data), flat_columns=args.flat_columns)
         timing = timing_of(paths)
         result.update({k: timing[k] for k in ("tick_ms_p50", "tick_ms_p99", "latency_frames", "latency_ms", "controls")})
         result.update(reference_split=used, reference_dir=str(ref), clips=[str(p) for p in paths])
@@ -166,6 +169,7 @@ def handler(args: argparse.Namespace) -> int:
     _need(args, ("pred", "gt"), "run")
     from core.eval.evaluate import evaluate_dirs
 
-    result = evaluate_dirs(args.pred, args.gt, music_dir=args.music, protocol=args.protocol or "bailando")
+    result = evaluate_dirs(args.pred, args.gt, music_dir=args.music, protocol=args.protocol or "bailando",
+                           flat_columns=args.flat_columns)
     emit(result, args.json)
     return 0
