@@ -375,18 +375,24 @@ class Script:
                 "switch": f(self.play_s + self.mute_s + self.resume_s), "end": f(self.total_s)}
 
 
-def _music_window(tr: Track, need: int, step: int = FPS) -> int:
-    """The first offset (frames) from which ``need`` frames of the track are free of silence
-    (0 if there is none: the track is then looped from its start)."""
+def _find_music_window(tr: Track, need: int, step: int = FPS) -> int | None:
+    """The first offset (frames) from which ``need`` frames of the track are free of silence,
+    or None if there is none."""
     sil = tr.silent_mask()
     n = len(sil)
     if n < need:
-        return 0
+        return None if sil.any() else 0
     c = np.concatenate([[0], np.cumsum(sil)])
     for off in range(0, n - need + 1, step):
         if c[off + need] - c[off] == 0:
             return off
-    return 0
+    return None
+
+
+def _music_window(tr: Track, need: int, step: int = FPS) -> int:
+    """``_find_music_window``, or 0 if there is none (the track is then looped from its start)."""
+    off = _find_music_window(tr, need, step)
+    return 0 if off is None else off
 
 
 def _looped_beats(tr: Track, offset: int, start: int, n: int) -> np.ndarray:
@@ -460,13 +466,25 @@ def responsiveness(checkpoint, corpus_dir: str | Path, controls: Controls = Cont
             raise ValueError(f"responsiveness needs at least two tracks with audio (a {split} track and another to "
                              f"switch to), found {len(clips)}")
     tracks = [load_track(c) for c in clips]
-    bpm = np.array([t.bpm for t in tracks])
     ev = script.frames()
+    # Track A must play its whole part without a gap of its own (a silence in the track right
+    # after the resume would count as "does not restart"): prefer those that can.
+    ok = [i for i in range(n_a) if _find_music_window(tracks[i], ev["switch"]) is not None]
+    if ok and len(ok) < n_a:
+        warns.append(f"{n_a - len(ok)} of the {n_a} {split} tracks have no {ev['switch'] / FPS:.0f} s without a "
+                     f"silence: track A is drawn from the other {len(ok)}")
+        order = ok + [i for i in range(n_a) if i not in ok]
+        tracks = [tracks[i] for i in order] + tracks[n_a:]
+        clips = [clips[i] for i in order] + clips[n_a:]
+        n_a = len(ok)
+    bpm = np.array([t.bpm for t in tracks])
     proto = PROTOCOLS["bailando"]
     trials, curves, joints_out = [], [], []
     for k in range(n_trials):
         a = k % n_a
         others = [j for j in range(len(tracks)) if j != a]
+        # B, too, should play its part without a silence of its own where one can
+        others = [j for j in others if _find_music_window(tracks[j], ev["end"] - ev["switch"]) is not None] or others
         contrast = [abs(np.log(max(bpm[j], 1e-6) / max(bpm[a], 1e-6))) for j in others]
         order = [others[i] for i in np.argsort(contrast)[::-1]]
         b = order[(k // n_a) % len(order)]
