@@ -29,12 +29,9 @@ def _pcts(x, name: str) -> dict[str, float]:
 
 
 def bench_engine(seconds: float = 60.0, checkpoint=None, controls: Controls | None = None,
-                 long_minutes: float = 0.0, batches: tuple[int, ...] = (1, 4, 16), threads: int | None = None,
-                 pipeline: bool = True) -> dict:
+                 long_minutes: float = 0.0, batches: tuple[int, ...] = (1, 4, 16), threads: int | None = None) -> dict:
     """Per-tick cost of the engine split into music, sampler and decode; optional long-stream
-    drift of the tick cost and batched concurrent streams. ``pipeline``: the live studio's
-    engine (decode of frame t overlapped with tick t+1's forward); the serial engine's tick
-    (what offline generation runs) is measured too, over the first ``seconds``."""
+    drift of the tick cost and batched concurrent streams."""
     from core.audio.clock import VirtualClock
     from core.audio.sources import ArraySource
 
@@ -43,14 +40,7 @@ def bench_engine(seconds: float = 60.0, checkpoint=None, controls: Controls | No
     controls = controls or Controls()
     total_s = max(seconds, long_minutes * 60.0)
     audio = _bench_music(total_s)
-    serial = None
-    if pipeline:
-        eng_s = Engine.from_checkpoint(checkpoint, clock=VirtualClock(), controls=controls)
-        eng_s.program.set_source(ArraySource(audio, name="bench"))
-        eng_s.run_offline(60)
-        serial = [f.tick_ms for f in eng_s.run_offline(int(seconds * FPS))]
-        del eng_s
-    engine = Engine.from_checkpoint(checkpoint, clock=VirtualClock(), controls=controls, pipeline=pipeline)
+    engine = Engine.from_checkpoint(checkpoint, clock=VirtualClock(), controls=controls)
     engine.program.set_source(ArraySource(audio, name="bench"))
     n = int(total_s * FPS)
     warm = min(60, n // 10)
@@ -77,8 +67,6 @@ def bench_engine(seconds: float = 60.0, checkpoint=None, controls: Controls | No
         "sampler": engine.controls.sampler,
         "encoder": engine.controls.encoder,
         "latency_frames": engine.latency_frames,
-        "pipeline": bool(pipeline),
-        **(_pcts(serial, "tick_ms_serial") if serial else {}),
         "threads": torch.get_num_threads(),
         "device": "cpu",
         "cpu": platform.processor() or platform.machine(),

@@ -13,7 +13,6 @@ import dataclasses
 import threading
 import time
 import traceback
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -121,7 +120,7 @@ class Engine:
 
     def __init__(self, bundle, program=None, clock=None, controls: Controls | None = None,
                  offsets: np.ndarray | None = None, music_checkpoint: str | Path | None = None,
-                 foot_ik: bool = True, smoothing: bool = True, pipeline: bool = False) -> None:
+                 foot_ik: bool = True, smoothing: bool = True) -> None:
         from core.audio.clock import MonotonicClock
         from core.audio.program import AudioProgram
 
@@ -133,12 +132,6 @@ class Engine:
         # The jitter filter (core.motion.smoothing); an attribute, so it can be switched live.
         self.smoothing = bool(smoothing)
         self._smoother = OneEuroPose()
-        # Pipelined decode (the live studio's setting): frame t is decoded on a worker thread
-        # during tick t+1's forward pass. Same frames, one frame more latency, and on two
-        # cores the tick costs music + max(sampler, decode) instead of their sum.
-        self.pipeline = bool(pipeline)
-        self._pending: tuple[list, dict] | None = None
-        self._pool = ThreadPoolExecutor(1, thread_name_prefix="discoforcing-decode") if self.pipeline else None
         self.music_checkpoint = music_checkpoint if music_checkpoint is not None else getattr(bundle, "music_checkpoint_dir", None)
         avail = tuple(k for k in ("vqpae", "librosa") if k in bundle.denoisers)
         if not avail:
@@ -166,11 +159,10 @@ class Engine:
     # ------------------------------------------------------------ construction
     @classmethod
     def from_checkpoint(cls, checkpoint_dir: str | Path | None = None, clock=None, program=None,
-                        controls: Controls | None = None, offsets: np.ndarray | None = None, **options: Any) -> "Engine":
-        """``options``: ``foot_ik``, ``smoothing``, ``pipeline`` (see ``Engine``)."""
+                        controls: Controls | None = None, offsets: np.ndarray | None = None) -> "Engine":
         from core.model.bundle import load_bundle
 
-        return cls(load_bundle(checkpoint_dir), program=program, clock=clock, controls=controls, offsets=offsets, **options)
+        return cls(load_bundle(checkpoint_dir), program=program, clock=clock, controls=controls, offsets=offsets)
 
     def _encoder(self, kind: str):
         if kind not in self._encoders:
@@ -244,9 +236,7 @@ class Engine:
 
     @property
     def latency_frames(self) -> int:
-        """Frames between the newest audio a token hears and the tick that publishes it: the
-        window, plus one when the decode is pipelined."""
-        return self.sampler.latency_frames + int(self.pipeline)
+        return self.sampler.latency_frames
 
     @property
     def latency_s(self) -> float:
@@ -308,53 +298,25 @@ class Engine:
             c = np.zeros(self.sampler.dc, dtype=np.float32)
             readout = {}
         t1 = time.perf_counter()
-        # Pipelined: the tokens the previous tick emitted decode on the worker thread while
-        # this tick's forward runs (torch releases the GIL inside it).
-        pending, self._pending = self._pending, None
-        job = self._pool.submit(self._decode_all, pending[0]) if pending is not None and pending[0] else None
         resets = self.sampler.nan_resets
         emitted = self.sampler.step(torch.from_numpy(c)[None])
         if self.sampler.nan_resets != resets:
             self._error("sampler: non-finite values; window rebuilt from history", log_only=True)
         t2 = time.perf_counter()
-        if self.pipeline:
-            self._pending = (emitted, readout)
-            decoded, decode_ms = job.result() if job is not None else ([], 0.0)
-            readout = pending[1] if pending is not None else readout
-        else:
-            decoded, decode_ms = self._decode_all(emitted)
+        decoded = [(index, self._decode(z, index)) for index, z in emitted]
         t3 = time.perf_counter()
         self.tau += 1
-        timings = {"music_ms": (t1 - t0) * 1e3, "sampler_ms": (t2 - t1) * 1e3, "decode_ms": decode_ms}
-        return self._emit(decoded, readout, timings, (t3 - t0) * 1e3)
-
-    def _decode_all(self, emitted: list) -> tuple[list, float]:
-        t = time.perf_counter()
-        out = [(index, self._decode(z, index)) for index, z in emitted]
-        return out, (time.perf_counter() - t) * 1e3
-
-    def _emit(self, decoded: list, readout: dict, timings: dict, tick_ms: float) -> list[Frame]:
         events = tuple(self._drain_events())
+        timings = {"music_ms": (t1 - t0) * 1e3, "sampler_ms": (t2 - t1) * 1e3, "decode_ms": (t3 - t2) * 1e3}
         frames = [
             Frame(index=index, music_time_s=index / FPS, energy=float(readout.get("energy", 0.0)),
                   beat_phase=float(readout.get("phase", 0.0)), tempo_bpm=float(readout.get("bpm", 0.0)),
-                  tick_ms=tick_ms, timings=timings, events=events if i == 0 else (), **d)
+                  tick_ms=(t3 - t0) * 1e3, timings=timings, events=events if i == 0 else (), **d)
             for i, (index, d) in enumerate(decoded)
         ]
         for f in frames:
             self._publish(f)
         return frames
-
-    def flush(self) -> list[Frame]:
-        """Pipelined engine: decode and publish the tokens the last tick emitted (the end of
-        an offline run); nothing to do otherwise."""
-        pending, self._pending = self._pending, None
-        if pending is None or not pending[0]:
-            return []
-        t = time.perf_counter()
-        decoded, decode_ms = self._decode_all(pending[0])
-        ms = (time.perf_counter() - t) * 1e3
-        return self._emit(decoded, pending[1], {"music_ms": 0.0, "sampler_ms": 0.0, "decode_ms": decode_ms}, ms)
 
     def _decode(self, z: torch.Tensor, index: int) -> dict:
         """Emitted latent -> VAE (causal, streaming) -> 272-D -> heading integration -> FK."""
@@ -414,10 +376,8 @@ class Engine:
 
     # ------------------------------------------------------------ running
     def run_offline(self, n_ticks: int) -> list[Frame]:
-        """Tick ``n_ticks`` times as fast as possible (virtual time), returning the frames
-        (pipelined, including the last tick's: the same frames as a serial engine)."""
-        frames = [f for _ in range(n_ticks) for f in self.tick()]
-        return frames + self.flush()
+        """Tick ``n_ticks`` times as fast as possible (virtual time), returning the frames."""
+        return [f for _ in range(n_ticks) for f in self.tick()]
 
     def start(self) -> None:
         if self._thread is not None and self._thread.is_alive():

@@ -71,8 +71,7 @@ def open_source(checkpoint: str | Path | None = None, motion: str | Path | None 
     else:
         try:
             kw = {} if offsets is None else {"offsets": offsets}
-            # Live: pipelined decode (one frame more latency, the tick's decode off the critical path).
-            eng = Engine.from_checkpoint(checkpoint_dir=checkpoint, clock=clock, program=program, pipeline=True, **kw)
+            eng = Engine.from_checkpoint(checkpoint_dir=checkpoint, clock=clock, program=program, **kw)
             return Opened(eng, "engine", [])
         except FileNotFoundError as e:
             if checkpoint is not None:

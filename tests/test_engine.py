@@ -184,34 +184,3 @@ def test_generate_refuses_bad_arguments():
         schedule_events(1, [2.0], [])
     with pytest.raises(ValueError, match="mute"):
         schedule_events(1, [], [(3.0, 2.0)])
-
-
-def test_the_pipelined_engine_emits_the_serial_engines_frames_one_tick_later(bundle):
-    audio = music(6.0)
-    serial = engine_for(bundle, audio)
-    prog = AudioProgram(ArraySource(audio))
-    piped = Engine(bundle, program=prog, clock=VirtualClock(), controls=Controls(encoder="librosa", window=6), pipeline=True)
-    assert piped.latency_frames == serial.latency_frames + 1
-    a = [serial.tick() for _ in range(40)]
-    b = [piped.tick() for _ in range(40)]
-    # each tick publishes what the serial engine published one tick before
-    assert [len(x) for x in b[1:]] == [len(x) for x in a[:-1]] and not b[0]
-    fa = [f for x in a[:-1] for f in x]
-    fb = [f for x in b for f in x]
-    assert [f.index for f in fa] == [f.index for f in fb]
-    for x, y in zip(fa, fb):
-        assert np.array_equal(x.joints, y.joints) and x.beat_phase == y.beat_phase and x.energy == y.energy
-    # the last tick's frames come out with flush (run_offline does it): nothing is lost
-    rest = piped.flush()
-    assert [f.index for f in rest] == [f.index for f in a[-1]] and np.array_equal(rest[-1].joints, a[-1][-1].joints)
-    assert piped.flush() == []
-
-
-def test_run_offline_gives_the_same_frames_pipelined_or_not(bundle):
-    audio = music(4.0)
-    fa = engine_for(bundle, audio).run_offline(50)
-    prog = AudioProgram(ArraySource(audio))
-    piped = Engine(bundle, program=prog, clock=VirtualClock(), controls=Controls(encoder="librosa", window=6), pipeline=True)
-    fb = piped.run_offline(20) + piped.run_offline(30)
-    assert [f.index for f in fa] == [f.index for f in fb]
-    assert all(np.array_equal(x.joints, y.joints) for x, y in zip(fa, fb))

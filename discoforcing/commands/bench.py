@@ -14,7 +14,6 @@ def register(sub) -> None:
     p.add_argument("--long-minutes", type=float, default=0.0, help="also run a stream this long and compare tick cost at 1 min vs the end")
     p.add_argument("--batches", default="1,4,16", help="concurrent batched streams to time (comma list, empty for none)")
     p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--serial", action="store_true", help="time only the serial engine (offline generation's), not the live pipelined one")
     p.add_argument("--no-robot", action="store_true")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
@@ -26,8 +25,7 @@ def run(args) -> int:
 
     controls = Controls(window=args.window, sampler=args.sampler, encoder=args.encoder)
     batches = tuple(int(b) for b in args.batches.split(",") if b.strip())
-    result = bench_engine(args.seconds, args.checkpoint, controls, args.long_minutes, batches, args.threads,
-                          pipeline=not args.serial)
+    result = bench_engine(args.seconds, args.checkpoint, controls, args.long_minutes, batches, args.threads)
     if not args.no_robot:
         try:
             from robot.bench import bench_robot
