@@ -56,8 +56,8 @@ PRESETS: dict[str, Preset] = {
         music_steps=10,
     ),
     # Sized for a shared 2-core CPU: each stage has a wall-clock budget (see TrainConfig.time_budget_s)
-    # and a step cap that an idle machine reaches at about the budget. Budgets: vae 10 min,
-    # df_vqpae 24 min, df_librosa 10 min, ar 3 min (+ music ~1.5 min, core.audio's) = ~49 min.
+    # and a step cap. Budgets: vae 10 min, df_vqpae 34 min (its validation loss still falls at
+    # 24 min), df_librosa 10 min, ar 3 min (+ music ~2.5 min, core.audio's) = ~60 min.
     "default": Preset(
         vae=VAEConfig(channels=128, enc_layers=2, dec_dilations=(1, 2, 4, 8, 1, 2), w_vel=1.0, w_acc=4.0, w_root=10.0),
         vae_train=TrainConfig(steps=6000, batch=32, lr=1e-3, warmup=200, crop=64, val_every=500, ckpt_every=500,
@@ -68,7 +68,7 @@ PRESETS: dict[str, Preset] = {
         schedule=ScheduleConfig(),
         df_train={
             "vqpae": TrainConfig(steps=40000, batch=32, lr=5e-4, warmup=300, p_short_crop=0.1, p_event_crop=0.25,
-                                 val_every=1000, ckpt_every=500, time_budget_s=1440),
+                                 val_every=1000, ckpt_every=500, time_budget_s=2040),
             "librosa": TrainConfig(steps=20000, batch=32, lr=5e-4, warmup=300, p_short_crop=0.1, p_event_crop=0.25,
                                    val_every=1000, ckpt_every=500, time_budget_s=600),
         },
