@@ -93,8 +93,8 @@ def test_avatar_pose_changes_over_time(studio, page):
 
 def test_mute_silences_what_the_model_hears_and_unmute_brings_the_music_back(studio, page):
     # What the click must do: the engine hears silence from the next tick and the music again
-    # after un-mute, while the stream goes on. How fast the shipped model calms down in silence
-    # is a property of the model, measured in docs/report (it slows, but not to a standstill).
+    # after un-mute, while the stream goes on; the shipped model settles in silence (to ~15% of
+    # its dancing speed within 1-2 s, not to a standstill: docs/report) and dances again.
     src = studio.source
     heard = lambda: src.program.read(max(0, getattr(src, "tau", 0) - 3) * 735, 2 * 735)  # noqa: E731
     dancing = movement(studio, 1.0)
@@ -103,7 +103,9 @@ def test_mute_silences_what_the_model_hears_and_unmute_brings_the_music_back(stu
         page.get_by_label("Mute").click()
         assert wait_for(lambda: src.controls.muted, timeout=2)
         assert wait_for(lambda: np.abs(heard()).max() < 1e-5, timeout=4), "the model hears silence"
+        time.sleep(1.0)  # settling
         quiet = movement(studio, 1.5)
+        assert quiet < 0.5 * dancing, f"the avatar settles in silence ({quiet:.3f} vs {dancing:.3f} m/s)"
         page.get_by_label("Mute").click()
         assert wait_for(lambda: not src.controls.muted, timeout=2)
         assert wait_for(lambda: np.abs(heard()).max() > 1e-3, timeout=6), "the music is back"
