@@ -131,7 +131,7 @@ class Engine:
         self.foot_ik = foot_ik
         # The jitter filter (core.motion.smoothing); an attribute, so it can be switched live.
         self.smoothing = bool(smoothing)
-        self._smoother = OneEuroPose()
+        self.smoother = OneEuroPose()
         self.music_checkpoint = music_checkpoint if music_checkpoint is not None else getattr(bundle, "music_checkpoint_dir", None)
         avail = tuple(k for k in ("vqpae", "librosa") if k in bundle.denoisers)
         if not avail:
@@ -209,7 +209,7 @@ class Engine:
         self._latent_std = np.asarray(b.latent_std, dtype=np.float32).reshape(-1)
         self._latent_mean = np.asarray(b.latent_mean, dtype=np.float32).reshape(-1)
         self.decoder = StreamingDecoder272()
-        self._smoother.reset()
+        self.smoother.reset()
         self._applied = ctl
 
     @staticmethod
@@ -324,7 +324,7 @@ class Engine:
         zz = z.detach().cpu().numpy().astype(np.float32).reshape(1, -1) * self._latent_std + self._latent_mean
         m = self._vae_decoder.step(zz)
         feat = b.normalizer.denormalize(m[0].astype(np.float64))
-        smoothed = self._smoother.step(feat)  # always stepped, so switching it on never jumps
+        smoothed = self.smoother.step(feat)  # always stepped, so switching it on never jumps
         if self.smoothing:
             feat = smoothed
         d = self.decoder.step(feat)

@@ -104,8 +104,7 @@ def generate_to_file(music: Sequence[str | Path], out: str | Path, seconds: floa
         "music": [str(p) for p in music],
         "events": [dataclasses.asdict(e) for e in events],
         "latency_frames": engine.latency_frames,
-        "smoothing": {"enabled": engine.smoothing, "filter": "one-euro", "min_cutoff_hz": engine._smoother.min_cutoff_hz,
-                      "beta": engine._smoother.beta, "d_cutoff_hz": engine._smoother.d_cutoff_hz},
+        "smoothing": {"enabled": engine.smoothing, **engine.smoother.config()},
         "seconds": seconds,
         "errors": engine.errors[-10:],
     }

@@ -165,23 +165,9 @@ class Denoiser(nn.Module):
         ``.to()`` drop them), and only for the full buffer (``max_tokens``, the steady state):
         the few shorter ones at the start of a stream run eager rather than each paying a
         trace. Eager while training, under autograd, or when tracing fails."""
-        if (self._frozen is None or self.training or torch.is_grad_enabled()
-                or x.shape[1] != self.cfg.max_tokens):
-            return self.velocity(x, k, c, null)
         null = null.to(torch.bool)
-        key = (tuple(x.shape), tuple(null.shape), x.dtype)
-        fn = self._frozen.get(key)
-        if fn is None:
-            try:
-                import warnings
-
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    fn = torch.jit.freeze(torch.jit.trace(_Velocity(self).eval(), (x, k, c, null)))
-            except Exception:  # pragma: no cover - tracing is an optimisation only
-                fn = self.velocity
-            self._frozen[key] = fn
-        return fn(x, k, c, null)
+        return self._run_frozen(("velocity", tuple(x.shape), tuple(null.shape), x.dtype),
+                                lambda: _Velocity(self), self.velocity, (x, k, c, null))
 
     def fast_guided_step(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, eps2: torch.Tensor,
                          k_hist: torch.Tensor, guidance: torch.Tensor, dt: torch.Tensor,
@@ -192,11 +178,20 @@ class Denoiser(nn.Module):
         otherwise the same function runs eagerly."""
         from core.sampling.guidance import GuidedStep, guided_euler_step
 
-        args = (x, k, c, eps2, k_hist, guidance, dt)
+        def eager(*a):
+            return guided_euler_step(self.velocity, *a, tg=tg)
+
+        return self._run_frozen(("guided", bool(tg), tuple(x.shape), x.dtype), lambda: GuidedStep(self, bool(tg)),
+                                eager, (x, k, c, eps2, k_hist, guidance, dt))
+
+    def _run_frozen(self, key: tuple, module, eager, args: tuple):
+        """``eager(*args)``, or the frozen TorchScript graph of ``module()`` traced on ``args``
+        (cached under ``key``) when the fast path applies: after ``warm_up``, in inference, on
+        the full buffer. A failed trace falls back to ``eager`` for that key."""
+        x = args[0]
         if (self._frozen is None or self.training or torch.is_grad_enabled()
                 or x.shape[1] != self.cfg.max_tokens):
-            return guided_euler_step(self.velocity, *args, tg=tg)
-        key = ("guided", bool(tg), tuple(x.shape), x.dtype)
+            return eager(*args)
         fn = self._frozen.get(key)
         if fn is None:
             try:
@@ -204,9 +199,9 @@ class Denoiser(nn.Module):
 
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
-                    fn = torch.jit.freeze(torch.jit.trace(GuidedStep(self, bool(tg)).eval(), args))
+                    fn = torch.jit.freeze(torch.jit.trace(module().eval(), args))
             except Exception:  # pragma: no cover - tracing is an optimisation only
-                fn = lambda *a: guided_euler_step(self.velocity, *a, tg=tg)  # noqa: E731
+                fn = eager
             self._frozen[key] = fn
         return fn(*args)
 

@@ -47,6 +47,10 @@ class OneEuroPose:
         self._a_d = _alpha(self.d_cutoff_hz, self.fps)
         self.reset()
 
+    def config(self) -> dict:
+        return {"filter": "one-euro", "min_cutoff_hz": self.min_cutoff_hz, "beta": self.beta,
+                "d_cutoff_hz": self.d_cutoff_hz}
+
     def reset(self) -> None:
         self._y: np.ndarray | None = None
         self._speed = 0.0
