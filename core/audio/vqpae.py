@@ -451,8 +451,16 @@ class VQPAEStream:
         self._code_sq = (self._codes ** 2).sum(-1)
         self._w_z, self._b_z = npy(model.pae.proj.weight[:, :, 0]), npy(model.pae.proj.bias)
         self._phase_w, self._phase_b = npy(model.pae.phase_w), npy(model.pae.phase_b)
-        self._freqs, self._band = _freq_grid(cfg)
-        self._taper = _taper(cfg)
+        self._freqs, band = _freq_grid(cfg)
+        # F's spectrum is needed on the band's bins only: a DFT restricted to them, with the
+        # taper folded in, is one (K, N) @ (N, 2 nb) product instead of a zero-padded rFFT.
+        n_fft = cfg.pae_fft or cfg.pae_window
+        j = np.arange(1, n_fft // 2 + 1)[band]
+        ang = 2.0 * math.pi * np.outer(np.arange(cfg.pae_window), j) / n_fft
+        self._band_dft = np.concatenate([np.cos(ang), np.sin(ang)], 1) * _taper(cfg)[:, None]
+        self._band_dft_sum = self._band_dft.sum(0)
+        self._nyq_sign = (-1.0) ** np.arange(cfg.pae_window)  # DFT bin N/2 of the window
+        self._row = np.empty(cfg.dim, dtype=np.float64)
         self.reset()
 
     def reset(self) -> None:
@@ -496,34 +504,42 @@ class VQPAEStream:
         zw[:, :-1] = zw[:, 1:]
         zw[:, -1] = z
         N = cfg.pae_window
-        zs = np.fft.rfft(zw, axis=-1)
-        p = (zs.real ** 2 + zs.imag ** 2)[:, 1:]
-        tot = p.sum(-1)
-        amp = 2.0 * np.sqrt(tot + 1e-8) / N
-        freq = self._frequency(zw)
-        off = zs.real[:, 0] / N
-        sxy = np.einsum("kn,kno->ko", zw, self._phase_w) + self._phase_b
+        # A and B from Parseval instead of an rFFT: sum over bins 1..N/2 of |Z_j|^2 is
+        # (N sum z^2 - Z_0^2 + Z_{N/2}^2) / 2 for a real window of even length N.
+        s0 = zw.sum(-1)
+        tot = 0.5 * (N * (zw * zw).sum(-1) - s0 * s0 + (zw @ self._nyq_sign) ** 2)
+        amp = 2.0 * np.sqrt(np.maximum(tot, 0.0) + 1e-8) / N
+        off = s0 / N
+        freq = self._frequency(zw, off)
+        sxy = np.matmul(zw[:, None, :], self._phase_w)[:, 0] + self._phase_b
         phi = np.arctan2(sxy[:, 1], sxy[:, 0]) / (2.0 * math.pi)
         ang = -2.0 * math.pi * phi
         fq = np.log2(np.maximum(freq, 1e-3) / 2.0) if cfg.pae_log_freq else freq / 4.0
-        feat = np.stack([amp * np.cos(ang), amp * np.sin(ang), fq, off], -1).ravel()
+        row, v, K = self._row, cfg.vq_dim, cfg.pae_channels
+        row[:v] = total
+        pae = row[v: v + 4 * K]
+        pae[0::4], pae[1::4], pae[2::4], pae[3::4] = amp * np.cos(ang), amp * np.sin(ang), fq, off
+        energy = float(mel.sum()) / mel.size
+        if cfg.with_energy:
+            row[v + 4 * K] = energy
         k = int(np.argmax(amp))
         # Readout: the strongest periodic channel's frequency as a tempo, its phase as the beat.
         self._readout = {"bpm": float(freq[k]) * 60.0, "phase": float((-phi[k]) % 1.0),
-                         "energy": float(mel.mean()), "codes": idx}
-        parts = [total, feat, [mel.mean()]] if cfg.with_energy else [total, feat]
-        return np.concatenate(parts).astype(np.float32)
+                         "energy": energy, "codes": idx}
+        return row.astype(np.float32)
 
-    def _frequency(self, zw: np.ndarray) -> np.ndarray:
-        """``PeriodicHead.frequency`` in numpy (same formula, same float64 order of ops)."""
+    def _frequency(self, zw: np.ndarray, mean: np.ndarray) -> np.ndarray:
+        """``PeriodicHead.frequency`` in numpy: the same band power P, then softmax(gamma log P).
+        ``mean``: each channel's window mean (removed first with the Hann taper, as there)."""
         cfg = self.cfg
-        x = zw - zw.mean(-1, keepdims=True) if cfg.pae_hann else zw
-        spec = np.fft.rfft(x * self._taper, n=cfg.pae_fft or cfg.pae_window, axis=-1)
-        p = (spec.real ** 2 + spec.imag ** 2)[:, 1:][:, self._band]
+        cs = zw @ self._band_dft
+        if cfg.pae_hann:  # (z - m) @ D = z @ D - m * colsum(D)
+            cs -= mean[:, None] * self._band_dft_sum
+        nb = len(self._freqs)
+        p = cs[:, :nb] ** 2 + cs[:, nb:] ** 2
         a = cfg.pae_sharpness * np.log(p + 1e-12)
         w = np.exp(a - a.max(-1, keepdims=True))
-        w /= w.sum(-1, keepdims=True)
-        return (w * self._freqs).sum(-1)
+        return (w @ self._freqs) / w.sum(-1)
 
     def push(self, samples: np.ndarray) -> np.ndarray:
         samples = np.asarray(samples, dtype=np.float32).ravel()

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
+from scipy.special import erf as _erf
 
 
 @dataclass
@@ -174,22 +175,23 @@ class NumpyStreamingDecoder:
     def reset(self, batch: int = 1) -> None:
         """Zero history (what ``decode`` pads with)."""
         np = self._np
-        self.state = [np.zeros((batch, span, self.channels), np.float32) for _, span, *_ in self.blocks]
+        # one (B, span+1, C) buffer per block, shifted in place: the newest input in the last row
+        self.state = [np.zeros((batch, span + 1, self.channels), np.float32) for _, span, *_ in self.blocks]
 
     def step(self, z_t) -> "np.ndarray":  # noqa: F821
         """z_t (B, Dz) -> m_t (B, 272) normalized features."""
-        from scipy.special import erf
-
         np = self._np
         h = np.asarray(z_t, dtype=np.float32) @ self.w_in + self.b_in
-        for i, (d, span, w_flat, b_conv, w_proj, b_proj) in enumerate(self.blocks):
-            seq = np.concatenate([self.state[i], h[:, None]], axis=1)  # (B, span+1, C)
+        for seq, (d, span, w_flat, b_conv, w_proj, b_proj) in zip(self.state, self.blocks):
+            seq[:, :-1] = seq[:, 1:]
+            seq[:, -1] = h
             taps = seq[:, ::d].reshape(h.shape[0], -1)  # (B, K*C), oldest tap first
             a = taps @ w_flat + b_conv
-            a = 0.5 * a * (1.0 + erf(a * np.float32(0.7071067811865476)))
-            self.state[i] = seq[:, 1:]
+            a = 0.5 * a * (1.0 + _erf(a * np.float32(0.7071067811865476)))
             h = h + a @ w_proj + b_proj
-        mu = h.mean(-1, keepdims=True)
-        var = ((h - mu) ** 2).mean(-1, keepdims=True)
-        h = (h - mu) / np.sqrt(var + self.ln_eps) * self.ln_w + self.ln_b
+        # LayerNorm with sums: np.mean's per-call overhead is most of the cost at C = 128
+        inv_c = np.float32(1.0 / h.shape[-1])
+        hc = h - h.sum(-1, keepdims=True) * inv_c
+        var = (hc * hc).sum(-1, keepdims=True) * inv_c
+        h = hc / np.sqrt(var + self.ln_eps) * self.ln_w + self.ln_b
         return h @ self.w_out + self.b_out

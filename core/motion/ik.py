@@ -114,6 +114,29 @@ def _fit_legs(rotations, root, offsets, targets, fk: tuple[np.ndarray, np.ndarra
 FEET = (7, 8, 10, 11)
 
 
+def _fitted_feet_y(P: np.ndarray, offsets: np.ndarray, targets: np.ndarray) -> float | None:
+    """The lowest FEET height that ``_fit_legs`` will produce from FK positions ``P``, without
+    fitting: the fit puts each ankle at A + d * unit(T - A) (d: the reach, clamped to what the
+    leg can span) and the toe |toe bone| along the target foot direction. None where that
+    closed form does not hold exactly (a straight leg, a degenerate foot direction)."""
+    low = math.inf
+    for hip, knee, ankle, toe in LEGS:
+        A, B, C = P[hip], P[knee], P[ankle]
+        T = np.asarray(targets[ankle], dtype=np.float64)
+        l1, l2 = _norm(offsets[knee]), _norm(offsets[ankle])
+        if _norm(_cross(A - B, C - B)) < 1e-9:
+            return None
+        r = _norm(T - A)
+        d = min(max(r, abs(l1 - l2) + 1e-4), l1 + l2 - 1e-4)
+        aim = np.asarray(targets[toe], dtype=np.float64) - T
+        na = _norm(aim)
+        if na <= 1e-6 or r < 1e-9:
+            return None
+        ay = float(A[1]) + d * (float(T[1]) - float(A[1])) / r
+        low = min(low, ay, ay + _norm(offsets[toe]) * float(aim[1]) / na)
+    return low
+
+
 def ground_pose(rotations: np.ndarray, root: np.ndarray, offsets: np.ndarray, targets: np.ndarray,
                 with_joints: bool = False) -> tuple[np.ndarray, ...]:
     """``fit_legs``, then, if a leg still cannot reach, move the pelvis vertically so FK's
@@ -122,11 +145,20 @@ def ground_pose(rotations: np.ndarray, root: np.ndarray, offsets: np.ndarray, ta
     positions of that pose as a third item with ``with_joints``."""
     root = np.array(root, dtype=np.float64)
     rotations = np.asarray(rotations, dtype=np.float64)
-    P0, G0 = _fk_pose(rotations, root, np.asarray(offsets, dtype=np.float64), PARENTS)
-    R, J = _fit_legs(rotations, root, offsets, targets, fk=(P0, G0))
-    dy = float(np.min(np.asarray(targets)[list(FEET), 1]) - J[list(FEET), 1].min())
+    offsets = np.asarray(offsets, dtype=np.float64)
+    P0, G0 = _fk_pose(rotations, root, offsets, PARENTS)
+    target_low = float(np.min(np.asarray(targets)[list(FEET), 1]))
+    low = _fitted_feet_y(P0, offsets, targets)
+    if low is None:  # no closed form: fit once to see where the feet land
+        R, J = _fit_legs(rotations, root, offsets, targets, fk=(P0, G0))
+        low = float(J[list(FEET), 1].min())
+    else:
+        R = J = None  # the closed form saves the first of the two fits
+    dy = target_low - low
     if abs(dy) > 1e-3:
         root[1] += dy
         P0[:, 1] += dy  # a raised pelvis moves every joint by the same amount: no second FK
+        R = None
+    if R is None:
         R, J = _fit_legs(rotations, root, offsets, targets, fk=(P0, G0))
     return (R, root, J) if with_joints else (R, root)

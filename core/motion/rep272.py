@@ -130,16 +130,17 @@ class StreamingDecoder272:
 
     def step(self, feature: np.ndarray) -> dict[str, np.ndarray]:
         f = np.asarray(feature, dtype=np.float64)
+        # the heading increment and the J joint rotations in one Gram-Schmidt call
+        mats = sixd_to_matrix(np.concatenate([f[SL_ROOT_ROT], f[SL_ROT]]).reshape(J + 1, 6))
         if self.t > 0:
             self.pos = self.pos + self.H.T @ np.array([f[0], 0.0, f[1]])
-            dR = sixd_to_matrix(f[SL_ROOT_ROT])
-            self.H = dR @ self.H
+            self.H = mats[0] @ self.H
         self.t += 1
         local = f[SL_POS].reshape(J, 3)
         world = local @ self.H  # rows: H^T @ local_j
         world[:, 1] = local[:, 1]
         world[:, 0] += self.pos[0]
         world[:, 2] += self.pos[2]
-        rot = sixd_to_matrix(f[SL_ROT].reshape(J, 6))
+        rot = mats[1:]
         rot[0] = self.H.T @ rot[0]
         return {"joints": world, "rotations": rot, "root": world[0].copy(), "heading": self.H.copy()}

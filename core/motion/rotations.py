@@ -135,13 +135,18 @@ def sixd_to_matrix(d6: Array) -> Array:
 
 def _sixd_to_matrix_np(d6: np.ndarray) -> np.ndarray:
     a1, a2 = d6[..., :3], d6[..., 3:]
-    b1 = a1 / np.maximum(np.sqrt((a1 * a1).sum(-1, keepdims=True)), 1e-12)
+    out = np.empty(d6.shape[:-1] + (3, 3), dtype=np.result_type(d6.dtype, np.float32))
+    b1 = out[..., 0, :]
+    b2 = out[..., 1, :]
+    np.divide(a1, np.maximum(np.sqrt((a1 * a1).sum(-1, keepdims=True)), 1e-12), out=b1)
     u = a2 - (b1 * a2).sum(-1, keepdims=True) * b1
-    b2 = u / np.maximum(np.sqrt((u * u).sum(-1, keepdims=True)), 1e-12)
+    np.divide(u, np.maximum(np.sqrt((u * u).sum(-1, keepdims=True)), 1e-12), out=b2)
     x1, y1, z1 = b1[..., 0], b1[..., 1], b1[..., 2]
     x2, y2, z2 = b2[..., 0], b2[..., 1], b2[..., 2]
-    b3 = np.stack([y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2], -1)
-    return np.stack([b1, b2, b3], -2)
+    out[..., 2, 0] = y1 * z2 - z1 * y2
+    out[..., 2, 1] = z1 * x2 - x1 * z2
+    out[..., 2, 2] = x1 * y2 - y1 * x2
+    return out
 
 
 def _sixd_to_matrix_torch(d6: torch.Tensor) -> torch.Tensor:
