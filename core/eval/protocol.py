@@ -566,7 +566,8 @@ def long_horizon(checkpoint, corpus_dir: str | Path, minutes: float = 30.0, bloc
     """One continuous session of ``minutes``: the split's tracks in turn, each from its start for
     ``switch_s`` seconds (or its length), abrupt switches in between. Per block of
     ``block_minutes``: mean root height, joint speed mean/p95, foot skating, % frames within the
-    body limits (``core.eval.streaming.drift_blocks``), floor penetration (share of frames with a
+    body limits and within the joints' ranges of motion, travel from the start
+    (``core.eval.streaming.drift_blocks``), floor penetration (share of frames with a
     joint > 2 cm under the floor, lowest joint), BAS against the played beats, the "frozen"
     share (frames with music whose mean joint speed is under 10% of block 1's median), the largest
     joint distance from the pelvis (``exploded`` above 1.5 m) and tick_ms p50/p99."""
@@ -602,6 +603,7 @@ def long_horizon(checkpoint, corpus_dir: str | Path, minutes: float = 30.0, bloc
     ctl = dataclasses.replace(controls, seed=int(seed))
     eng = stream_factory(bundle, ctl) if stream_factory is not None else make_engine(bundle, ctl)
     joints = np.zeros((n, 22, 3), np.float32)
+    rotations = np.zeros((n, 22, 3, 3), np.float32)
     tick_ms = np.full(n, np.nan)
     got = np.zeros(n, dtype=bool)
     pending = list(plan)
@@ -619,6 +621,7 @@ def long_horizon(checkpoint, corpus_dir: str | Path, minutes: float = 30.0, bloc
         for f in eng.tick():
             if 0 <= f.index < n:
                 joints[f.index] = f.joints
+                rotations[f.index] = f.rotations
                 tick_ms[f.index] = f.tick_ms
                 got[f.index] = True
         tau += 1
@@ -629,7 +632,7 @@ def long_horizon(checkpoint, corpus_dir: str | Path, minutes: float = 30.0, bloc
         raise RuntimeError(f"the stream emitted {int(got.sum())} of {n} frames")
     wall = time.perf_counter() - t0
     block_s = block_minutes * 60.0
-    blocks = drift_blocks(joints, block_s=block_s)
+    blocks = drift_blocks(joints, block_s=block_s, rotations=rotations)
     speed = mean_joint_speed(joints)
     nb = max(1, int(round(block_s * FPS)))
     p1 = speed[:nb][playing[:nb]]

@@ -401,10 +401,15 @@ def comparison_paragraph(rows: Sequence[dict], resp: dict | None, lh: dict | Non
     if lh is not None and lh["blocks"]:
         b0, b1 = lh["blocks"][0], lh["blocks"][-1]
         expl = sum(b["exploded"] for b in lh["blocks"])
+        low = min(lh["blocks"], key=lambda b: b["root_height_mean"])
+        travel = max(b["root_radius_max"] for b in lh["blocks"])
         out.append(f"Over the {lh['minutes']:g}-minute session the mean joint speed goes from {_f(b0['speed_mean'], 3)} to "
                    f"{_f(b1['speed_mean'], 3)} m/s between the first and the last block, the frames within the body "
                    f"limits from {_f(b0['pct_within_limits'], 1)}% to {_f(b1['pct_within_limits'], 1)}%, the frozen "
-                   f"share from {_f(b0['frozen_pct'], 1)}% to {_f(b1['frozen_pct'], 1)}%, and {expl} block(s) exploded.")
+                   f"share from {_f(b0['frozen_pct'], 1)}% to {_f(b1['frozen_pct'], 1)}%, and {expl} block(s) exploded. "
+                   f"The lowest block-mean pelvis height is {_f(low['root_height_mean'], 3)} m (block {low['block']}; "
+                   f"block 1: {_f(b0['root_height_mean'], 3)} m) and the root travels at most {_f(travel, 2)} m from "
+                   "where the session started.")
     return "\n\n".join(out)
 
 
@@ -435,13 +440,14 @@ def _responsiveness_md(resp: dict) -> str:
 
 
 def _long_md(lh: dict) -> str:
-    head = ["block", "minutes", "root height (m)", "joint speed (m/s)", "foot skating", "% within limits",
-            "floor penetration %", "lowest joint (m)", "BAS", "frozen %", "max joint–root (m)", "exploded",
-            "tick ms p50 / p99"]
+    head = ["block", "minutes", "root height (m)", "joint speed (m/s)", "foot skating", "% within body limits",
+            "% within joint limits", "joint most often out", "floor penetration %", "lowest joint (m)", "travel max (m)",
+            "BAS", "frozen %", "max joint–root (m)", "exploded", "tick ms p50 / p99"]
     body = [[str(b["block"]), f"{b['start_s'] / 60:.1f}–{b['end_s'] / 60:.1f}", _f(b["root_height_mean"], 3),
              _f(b["speed_mean"], 3), _f(b["foot_skating"], 3), _f(b["pct_within_limits"], 1),
-             _f(b["floor_penetration_pct"], 1), _f(b["min_joint_height"], 3), _f(b["bas"], 3), _f(b["frozen_pct"], 1),
-             _f(b["max_joint_from_root_m"], 2), _f(b["exploded"]),
+             _f(b.get("pct_within_joint_limits"), 1), b.get("worst_joint") or "–",
+             _f(b["floor_penetration_pct"], 1), _f(b["min_joint_height"], 3), _f(b.get("root_radius_max"), 2),
+             _f(b["bas"], 3), _f(b["frozen_pct"], 1), _f(b["max_joint_from_root_m"], 2), _f(b["exploded"]),
              f"{_f(b['tick_ms_p50'], 1)} / {_f(b['tick_ms_p99'], 1)}"] for b in lh["blocks"]]
     return _table(head, body)
 
@@ -531,8 +537,11 @@ def write_readme(res: dict, out: Path) -> Path:
             "",
             f"One continuous {lh['minutes']:g}-minute session over the test tracks in turn, a switch every "
             f"{lh['switch_s']:g} s ({lh['n_switches']} switch{'es' if lh['n_switches'] != 1 else ''}), seed {lh['seed']}, blocks of {lh['block_minutes']:g} min. "
-            "Within limits: pelvis 0.4–1.4 m, mean joint speed ≤ 6 m/s, no joint > 5 cm under the floor, root within "
-            "3 m of the start (`core.eval.streaming.DEFAULT_LIMITS`). Floor penetration: frames with a joint > 2 cm under "
+            "Within body limits: pelvis 0.4–1.4 m, mean joint speed ≤ 6 m/s, no joint > 5 cm under the floor "
+            "(`core.eval.streaming.DEFAULT_LIMITS`) and every joint inside its range of motion (joint limits: "
+            "`JOINT_ANGLE_LIMITS_DEG`, largest rotation from the T-pose per joint, no knee or elbow bent backwards by "
+            "more than 15°; the corpus's 109 k frames are all inside). Travel: the root's largest horizontal distance "
+            "from where the session started (reported, not a limit). Floor penetration: frames with a joint > 2 cm under "
             "the floor. Frozen: frames with music whose speed is < 10% of block 1's median. Exploded: a joint > 1.5 m "
             f"from the pelvis. Whole session: tick {_f(lh['tick_ms_p50'], 1)} ms p50 / {_f(lh['tick_ms_p99'], 1)} ms p99 "
             f"(real-time factor {_f(lh['rtf'], 2)}), {lh['n_errors']} engine errors.",

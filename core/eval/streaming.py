@@ -117,17 +117,61 @@ DEFAULT_LIMITS = {
     "root_height": (0.4, 1.4),  # m: pelvis between a deep squat and a jump
     "max_speed": 6.0,  # m/s, mean joint speed
     "min_joint_height": -0.05,  # m: nothing sinks more than 5 cm into the floor
-    "max_root_radius": 3.0,  # m from the first frame's root, horizontally
+    "max_root_radius": 3.0,  # m from the first frame's root, horizontally (travel: reported, not a body limit)
 }
+
+# Range of motion per joint, as the largest rotation (degrees, axis-angle magnitude) away from the
+# SMPL T-pose that a human joint can take: generous round figures from clinical range-of-motion
+# tables, so that only a broken pose fails (the corpus's motion stays far inside every one; see
+# tests/test_eval_streaming.py). None = not limited (the root's orientation, the shoulders'
+# ball joints whose T-pose reference makes every arm pose a large angle).
+JOINT_ANGLE_LIMITS_DEG: dict[str, float | None] = {
+    "pelvis": None, "left_hip": 130.0, "right_hip": 130.0, "spine1": 60.0, "left_knee": 160.0,
+    "right_knee": 160.0, "spine2": 60.0, "left_ankle": 70.0, "right_ankle": 70.0, "spine3": 60.0,
+    "left_foot": 60.0, "right_foot": 60.0, "neck": 70.0, "left_collar": 45.0, "right_collar": 45.0,
+    "head": 80.0, "left_shoulder": None, "right_shoulder": None, "left_elbow": 160.0, "right_elbow": 160.0,
+    "left_wrist": 90.0, "right_wrist": 90.0,
+}
+# Hinges that must not bend backwards (hyper-extension), as (joint, axis, sign of flexion): the
+# knees flex about +x; the left elbow about -y, the right about +y (SMPL's T-pose frames).
+HINGES: tuple[tuple[str, int, float], ...] = (("left_knee", 0, 1.0), ("right_knee", 0, 1.0),
+                                               ("left_elbow", 1, -1.0), ("right_elbow", 1, 1.0))
+HYPEREXTENSION_DEG = 15.0
+
+
+def joint_limit_violations(rotations: np.ndarray) -> np.ndarray:
+    """(T, 22) bool: joint j of frame t is outside its range of motion (``JOINT_ANGLE_LIMITS_DEG``)
+    or a hinge of ``HINGES`` bends backwards by more than ``HYPEREXTENSION_DEG``. ``rotations``:
+    (T, 22, 3, 3) parent-relative rotations."""
+    from core.motion.rotations import matrix_to_axis_angle
+    from core.motion.skeleton import JOINT_INDEX, JOINT_NAMES
+
+    R = np.asarray(rotations, dtype=np.float64)
+    if R.ndim != 4 or R.shape[1:] != (len(JOINT_NAMES), 3, 3):
+        raise ValueError(f"rotations must be (T, {len(JOINT_NAMES)}, 3, 3), got {R.shape}")
+    aa = np.degrees(np.asarray(matrix_to_axis_angle(R)))
+    limit = np.array([np.inf if JOINT_ANGLE_LIMITS_DEG[n] is None else JOINT_ANGLE_LIMITS_DEG[n]
+                      for n in JOINT_NAMES])
+    bad = np.linalg.norm(aa, axis=-1) > limit
+    for name, axis, sign in HINGES:
+        j = JOINT_INDEX[name]
+        bad[:, j] |= sign * aa[:, j, axis] < -HYPEREXTENSION_DEG
+    return bad
 
 
 def drift_blocks(joints: np.ndarray, block_s: float = 300.0, fps: int = FPS,
-                 limits: dict | None = None) -> list[dict]:
+                 limits: dict | None = None, rotations: np.ndarray | None = None) -> list[dict]:
     """Per consecutive block of ``block_s`` seconds (the last one may be shorter): start_s, end_s,
     root_height_mean/std, speed_mean/p95 (m/s, mean joint speed), foot_skating (share, or None),
     min_joint_height, root_radius_max (horizontal distance of the root from where the session
-    started) and pct_within_limits: the % of frames where root height, speed, lowest joint and
-    root radius are all within ``limits`` (``DEFAULT_LIMITS`` for missing keys)."""
+    started), pct_within_radius (frames within ``max_root_radius`` of the start) and
+    pct_within_limits: the % of frames whose body is within ``limits`` (``DEFAULT_LIMITS`` for
+    missing keys): root height, speed, lowest joint and, with ``rotations`` (T, 22, 3, 3), every
+    joint inside its range of motion (``joint_limit_violations``; then also
+    pct_within_joint_limits and the joint most often outside, ``worst_joint``). Travel is not a
+    body limit: a dancer may cross the stage (the studio's camera follows)."""
+    from core.motion.skeleton import JOINT_NAMES
+
     p = _joints(joints)
     lim = dict(DEFAULT_LIMITS, **(limits or {}))
     speed = mean_joint_speed(p, fps)
@@ -135,8 +179,13 @@ def drift_blocks(joints: np.ndarray, block_s: float = 300.0, fps: int = FPS,
     lowest = p[:, :, 1].min(axis=1)
     radius = np.linalg.norm(p[:, 0, [0, 2]] - p[0, 0, [0, 2]], axis=-1)
     lo, hi = lim["root_height"]
-    within = ((root_y >= lo) & (root_y <= hi) & (speed <= lim["max_speed"])
-              & (lowest >= lim["min_joint_height"]) & (radius <= lim["max_root_radius"]))
+    within = (root_y >= lo) & (root_y <= hi) & (speed <= lim["max_speed"]) & (lowest >= lim["min_joint_height"])
+    bad_joints = None
+    if rotations is not None:
+        if len(rotations) != len(p):
+            raise ValueError(f"rotations has {len(rotations)} frames, joints {len(p)}")
+        bad_joints = joint_limit_violations(rotations)
+        within &= ~bad_joints.any(axis=1)
     n = max(1, int(round(block_s * fps)))
     out = []
     for a in range(0, len(p), n):
@@ -149,6 +198,11 @@ def drift_blocks(joints: np.ndarray, block_s: float = 300.0, fps: int = FPS,
             "foot_skating": foot_skating(p[sl], fps) if b - a >= 2 else None,
             "min_joint_height": float(lowest[sl].min()),
             "root_radius_max": float(radius[sl].max()),
+            "pct_within_radius": float(100.0 * (radius[sl] <= lim["max_root_radius"]).mean()),
             "pct_within_limits": float(100.0 * within[sl].mean()),
         })
+        if bad_joints is not None:
+            per_joint = bad_joints[sl].mean(axis=0)
+            out[-1]["pct_within_joint_limits"] = float(100.0 * (~bad_joints[sl].any(axis=1)).mean())
+            out[-1]["worst_joint"] = JOINT_NAMES[int(per_joint.argmax())] if per_joint.max() > 0 else None
     return out
