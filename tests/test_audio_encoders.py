@@ -140,6 +140,7 @@ def test_train_tiny_and_probe(tmp_path, corpus):
     m = train_music(corpus, tmp_path / "ck", preset="tiny", steps=6, progress=False)
     assert (tmp_path / "ck" / "music.safetensors").exists() and (tmp_path / "ck" / "music_metrics.json").exists()
     assert np.isfinite(m["val_recon"]) and m["steps"] == 6
+    assert m["train_beat"] is not None and np.isfinite(m["train_beat"])  # the click corpus has beats: anchored
     enc = make_encoder("vqpae", tmp_path / "ck")
     assert enc.dim == m["dim"]
     res = compare_encoders(corpus, tmp_path / "ck")
@@ -191,3 +192,24 @@ def test_vqpae_pulse_band_frequency_streams_like_offline_and_reads_a_click_tempo
     for hz in (1.3, 2.0, 2.9):  # 78, 120, 174 bpm: sub-bin accuracy well inside 4 %
         win = torch.from_numpy(np.sin(2 * np.pi * hz * t + 0.3))[None, None]
         assert abs(float(head.frequency(win)) / hz - 1) < 0.01
+
+
+def test_beat_anchor_loss_only_on_annotated_windows():
+    import torch
+
+    from core.audio.vqpae import VQPAE, VQPAEConfig
+
+    torch.manual_seed(0)
+    cfg = VQPAEConfig(hidden=16, latent=8, vq_dim=8, n_codebooks=1, codebook_size=8, pae_channels=2,
+                      pae_window=16, decoder_hidden=8, dilations=(1, 2), beat_weight=1.0)
+    model = VQPAE(cfg)
+    mel = torch.randn(2, cfg.n_mels, cfg.receptive_frames + 4)
+    ends = torch.full((2, 3), cfg.receptive_frames, dtype=torch.long)
+    bpm, phase = torch.full((2, 3), 120.0), torch.zeros(2, 3)
+    base, st0 = model.loss(mel, ends)
+    none_valid, st1 = model.loss(mel, ends, (bpm, phase, torch.zeros(2, 3, dtype=torch.bool)))
+    anchored, st2 = model.loss(mel, ends, (bpm, phase, torch.ones(2, 3, dtype=torch.bool)))
+    assert "beat" not in st0 and "beat" not in st1 and float(none_valid) == pytest.approx(float(base))
+    assert st2["beat"] > 0 and float(anchored) == pytest.approx(float(base) + st2["beat"], rel=1e-5)
+    anchored.backward()  # the anchor trains the encoder's periodic channel 0
+    assert model.pae.proj.weight.grad[0].abs().sum() > 0

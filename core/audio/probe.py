@@ -15,8 +15,8 @@ Reported: ``phase_err`` mean circular error in beats (0..0.5; chance 0.25),
 within 4 %, ``tempo_mae_bpm``, the same two for the linear map fitted with a robust loss
 (``_fit_robust``: least squares pays for octave errors by shrinking every prediction towards the
 mean tempo), frame counts; and, for encoders with a ``tempo_readout``, the
-same share for that readout (not a linear probe: the strongest VQ-PAE periodic channel's
-frequency, or the librosa stream's tempo channel) and its octave errors.
+same share for that readout (not a linear probe: the frequency of the VQ-PAE's beat-anchored,
+else strongest, periodic channel, or the librosa stream's tempo channel) and its octave errors.
 """
 from __future__ import annotations
 

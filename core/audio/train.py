@@ -23,7 +23,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     # For tests and smoke runs: seconds on a CPU.
     "tiny": {
         "model": {"hidden": 32, "latent": 16, "vq_dim": 16, "n_codebooks": 2, "codebook_size": 32,
-                  "pae_channels": 4, "pae_window": 32, "decoder_hidden": 32, "dilations": (1, 2, 4, 8)},
+                  "pae_channels": 4, "pae_window": 32, "decoder_hidden": 32, "dilations": (1, 2, 4, 8),
+                  "beat_weight": 1.0},
         "steps": 30, "batch": 8, "windows": 4, "extra": 16, "lr": 2e-3, "val_every": 15, "val_batches": 2,
         "max_seconds": None,
     },
@@ -33,7 +34,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         # F as a sub-bin spectral peak in the pulse band (45-210 bpm) over a 4.3 s window, and
         # log2 F as the feature: tempo becomes linearly readable (see VQPAEConfig.pae_fft).
         "model": {"pae_window": 128, "pae_fft": 512, "pae_fmin": 0.75, "pae_fmax": 3.5, "pae_sharpness": 4.0,
-                  "pae_hann": True, "pae_log_freq": True, "with_energy": True},
+                  "pae_hann": True, "pae_log_freq": True, "with_energy": True, "beat_weight": 1.0},
         "steps": 2000, "batch": 12, "windows": 3, "extra": 16, "lr": 2e-3, "val_every": 250, "val_batches": 4,
         "max_seconds": 420.0,
     },
@@ -48,7 +49,33 @@ def _read_index(data_dir: Path) -> list[dict]:
     return [c for c in index.get("clips", []) if c.get("audio")]
 
 
-def _clip_mels(model: VQPAE, data_dir: Path, clips: list[dict], min_frames: int) -> list[torch.Tensor]:
+def _clip_beats(data_dir: Path, clip: dict, T: int) -> torch.Tensor:
+    """(3, T) per-frame (bpm, beat phase, valid) from the clip's motion file (its ``beats``
+    and, where annotated, per-frame ``tempo``; 0 in silence), all invalid without beats."""
+    from core.audio.probe import beat_targets
+
+    out = torch.zeros(3, T, dtype=torch.float64)
+    path = Path(clip["motion"]) if clip.get("motion") else None
+    path = path if path is None or path.is_absolute() else data_dir / path
+    if path is None or not path.exists():
+        return out
+    with np.load(path, allow_pickle=False) as z:
+        if "beats" not in z.files:
+            return out
+        beats = np.asarray(z["beats"])
+        tempo = np.asarray(z["tempo"], dtype=np.float64) if "tempo" in z.files else None
+    phase, bpm, valid = beat_targets(beats, T)
+    if tempo is not None and tempo.ndim == 1:
+        annotated = np.zeros(T)
+        annotated[: min(T, len(tempo))] = tempo[:T]
+        valid &= annotated > 0  # silences carry tempo 0
+        bpm = np.where(annotated > 0, annotated, bpm)
+    out[0], out[1], out[2] = torch.from_numpy(bpm), torch.from_numpy(phase), torch.from_numpy(valid.astype(np.float64))
+    return out
+
+
+def _clip_mels(model: VQPAE, data_dir: Path, clips: list[dict], min_frames: int) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """(log-mel (n_mels, T), beat targets (3, T)) of every clip with at least ``min_frames``."""
     mels = []
     for c in clips:
         path = Path(c["audio"])
@@ -58,21 +85,24 @@ def _clip_mels(model: VQPAE, data_dir: Path, clips: list[dict], min_frames: int)
         if T < min_frames:
             continue
         with torch.no_grad():
-            mels.append(model.mel(torch.from_numpy(audio[: T * HOP])[None])[0])
+            mels.append((model.mel(torch.from_numpy(audio[: T * HOP])[None])[0], _clip_beats(data_dir, c, T)))
     return mels
 
 
-def _batch(mels: list[torch.Tensor], batch: int, length: int, windows: int, first_end: int,
-           gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
-    weights = torch.tensor([m.shape[-1] - length + 1 for m in mels], dtype=torch.float)
+def _batch(mels: list[tuple[torch.Tensor, torch.Tensor]], batch: int, length: int, windows: int, first_end: int,
+           gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, tuple[torch.Tensor, ...]]:
+    """Mel crops (B, n_mels, length), window ends (B, windows) and the beat targets at them."""
+    weights = torch.tensor([m.shape[-1] - length + 1 for m, _ in mels], dtype=torch.float)
     which = torch.multinomial(weights, batch, replacement=True, generator=gen)
-    crops = []
+    crops, targets = [], []
     for i in which.tolist():
-        T = mels[i].shape[-1]
-        s = int(torch.randint(0, T - length + 1, (1,), generator=gen))
-        crops.append(mels[i][:, s : s + length])
+        mel, beat = mels[i]
+        s = int(torch.randint(0, mel.shape[-1] - length + 1, (1,), generator=gen))
+        crops.append(mel[:, s : s + length])
+        targets.append(beat[:, s : s + length])
     ends = torch.randint(first_end, length, (batch, windows), generator=gen)
-    return torch.stack(crops), ends
+    tg = torch.stack(targets).gather(2, ends[:, None, :].expand(-1, 3, -1))  # (B, 3, windows)
+    return torch.stack(crops), ends, (tg[:, 0], tg[:, 1], tg[:, 2] > 0)
 
 
 def train_music(
@@ -127,7 +157,7 @@ def train_music(
     def validate() -> float:
         model.eval()
         with torch.no_grad():
-            vals = [model.loss(m.to(device), e.to(device))[1]["recon"] for m, e in val_set]
+            vals = [model.loss(m.to(device), e.to(device))[1]["recon"] for m, e, _ in val_set]
         model.train()
         return float(np.mean(vals))
 
@@ -146,8 +176,8 @@ def train_music(
         if max_seconds is not None and step > 0 and time.perf_counter() - t0 > max_seconds:
             stopped_early = True
             break
-        mel, ends = _batch(train_mels, p["batch"], length, p["windows"], R - 1, gen)
-        loss, stats = model.loss(mel.to(device), ends.to(device))
+        mel, ends, beat = _batch(train_mels, p["batch"], length, p["windows"], R - 1, gen)
+        loss, stats = model.loss(mel.to(device), ends.to(device), beat)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -156,7 +186,8 @@ def train_music(
         steps_done = step + 1
         if (step + 1) % p["val_every"] == 0 or step + 1 == steps:
             v = validate()
-            history.append({"step": step + 1, "train_recon": stats["recon"], "val_recon": v})
+            history.append({"step": step + 1, "train_recon": stats["recon"], "val_recon": v,
+                            **({"train_beat": stats["beat"]} if "beat" in stats else {})})
             if hasattr(bar, "set_postfix"):
                 bar.set_postfix(recon=f"{stats['recon']:.4f}", val=f"{v:.4f}")
     if stopped_early or not history:
@@ -167,7 +198,8 @@ def train_music(
         "seconds": seconds, "device": device, "seed": seed,
         "dim": cfg.dim, "receptive_frames": R,
         "clips_train": len(train_mels), "clips_val": len(val_mels),
-        "train_recon": stats.get("recon"), "commit": stats.get("commit"),
+        "train_recon": stats.get("recon"), "commit": stats.get("commit"), "train_beat": stats.get("beat"),
+        "train_tempo_log2_err": stats.get("tempo_log2_err"),
         "val_recon": history[-1]["val_recon"] if history else None,
         "val_recon_first": history[0]["val_recon"] if history else None,
         **{k: v for k, v in stats.items() if k.startswith("perplexity")},

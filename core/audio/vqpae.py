@@ -6,7 +6,9 @@
     (b) z_t     = W_pae f_causal_t  (K periodic channels); over the causal window z_{t-N+1..t}:
         FFT -> amplitude A, frequency F (power-weighted mean), offset B (DC);
         phase phi = atan2(FC_phase(window)) / 2pi;   f_pae(s) = A sin(2pi(F s - phi)) + B
-    decoder (training only): [f_pae curves; f_vq] -> the mel window (autoencoder loss).
+    decoder (training only): [f_pae curves; f_vq] -> the mel window (autoencoder loss);
+    beat anchor (training only, ``beat_weight``): channel 0's F and phase -> the annotated
+    tempo and beat phase at the window's end.
 
 Per-frame output c_t (``dim = vq_dim + 4K (+ 1)``; default 32 + 4*8 = 64, the shipped 65):
 
@@ -76,6 +78,13 @@ class VQPAEConfig:
     # learned branches look back 2-4 s (conv receptive field, PAE window), so on their own they
     # tell "the music just stopped" only seconds later; this one fixed number tells it at once.
     with_energy: bool = False
+    # Beat anchoring (training only; inference is unchanged): weight of an auxiliary loss that
+    # ties periodic channel 0 to the annotated beat at the window's end, its F to the tempo
+    # (squared log2 ratio) and its phase to the beat phase (1 - cos). The plain autoencoder
+    # leaves each channel free to lock onto the beat, half of it or the bar (octave errors in
+    # about a third of the frames); the anchor makes one channel the beat. 0 = autoencoder only;
+    # windows without annotations (silence, imported clips without beats) are left out.
+    beat_weight: float = 0.0
     decoder_hidden: int = 64
     commitment: float = 0.25
     ema_decay: float = 0.95
@@ -355,11 +364,14 @@ class VQPAE(nn.Module):
         self.decoder = Decoder(cfg)
 
     # -- training -------------------------------------------------------------------------
-    def loss(self, mel: torch.Tensor, ends: torch.Tensor) -> tuple[torch.Tensor, dict]:
+    def loss(self, mel: torch.Tensor, ends: torch.Tensor, beat: tuple[torch.Tensor, ...] | None = None
+             ) -> tuple[torch.Tensor, dict]:
         """Autoencoder loss on mel crops (B, n_mels, L) at window end frames ends (B, S).
 
         Every end must be >= receptive_frames - 1 so no window sees the crop's zero padding
         (then a crop behaves exactly like the same stretch of a causal stream).
+        ``beat``: (bpm, phase in [0, 1), valid) at each end, each (B, S), for the beat anchor
+        (``cfg.beat_weight``).
         """
         cfg = self.cfg
         N = cfg.pae_window
@@ -379,6 +391,18 @@ class VQPAE(nn.Module):
         rec = F.mse_loss(recon, target)
         loss = rec + cfg.commitment * commit
         stats.update({"recon": float(rec.detach()), "commit": float(commit.detach())})
+        if beat is not None and cfg.beat_weight > 0:
+            bpm, phase, valid = (t.reshape(-1).to(mel.device) for t in beat)
+            m = valid.to(freq.dtype)
+            if float(m.sum()) > 0:
+                hz = (bpm.clamp_min(1.0) / 60.0).to(freq.dtype)
+                tempo_err = (torch.log2(freq[:, 0].clamp_min(1e-3)) - torch.log2(hz)).square()
+                # the channel's phase now is -phi (see ``features``); the beat's is ``phase``
+                phase_err = 1.0 - torch.cos(2.0 * math.pi * (-phi[:, 0] - phase.to(phi.dtype)))
+                beat_loss = ((tempo_err + phase_err) * m).sum() / m.sum()
+                loss = loss + cfg.beat_weight * beat_loss
+                stats.update({"beat": float(beat_loss.detach()),
+                              "tempo_log2_err": float(((tempo_err * m).sum() / m.sum()).sqrt().detach())})
         return loss, stats
 
     # -- inference ------------------------------------------------------------------------
@@ -522,8 +546,9 @@ class VQPAEStream:
         energy = float(mel.sum()) / mel.size
         if cfg.with_energy:
             row[v + 4 * K] = energy
-        k = int(np.argmax(amp))
-        # Readout: the strongest periodic channel's frequency as a tempo, its phase as the beat.
+        k = 0 if cfg.beat_weight > 0 else int(np.argmax(amp))
+        # Readout: the beat-anchored channel (else the strongest) -- its F as the tempo, its phase
+        # as the beat.
         self._readout = {"bpm": float(freq[k]) * 60.0, "phase": float((-phi[k]) % 1.0),
                          "energy": energy, "codes": idx}
         return row.astype(np.float32)
@@ -549,7 +574,8 @@ class VQPAEStream:
         return np.stack(rows) if rows else np.zeros((0, self.dim), np.float32)
 
     def readout(self) -> dict:
-        """Latest bpm / beat phase (strongest periodic channel), mean log-mel energy, codes."""
+        """Latest bpm / beat phase (the beat-anchored, else the strongest periodic channel), mean
+        log-mel energy, codes."""
         return dict(self._readout)
 
 
@@ -636,12 +662,14 @@ class VQPAEEncoder:
         return VQPAEStream(self.model)
 
     def tempo_readout(self, rows: np.ndarray) -> np.ndarray:
-        """bpm per row from the strongest periodic channel (what the stream's readout shows)."""
+        """bpm per row from the beat-anchored periodic channel 0 (``beat_weight`` > 0), else the
+        strongest one: what the stream's readout shows."""
         cfg = self.model.cfg
         pae = np.asarray(rows, dtype=np.float64)[:, cfg.vq_dim: cfg.vq_dim + 4 * cfg.pae_channels]
         pae = pae.reshape(len(rows), cfg.pae_channels, 4)
         amp = np.hypot(pae[..., 0], pae[..., 1])
-        fq = pae[np.arange(len(rows)), amp.argmax(1), 2]
+        k = np.zeros(len(rows), dtype=np.int64) if cfg.beat_weight > 0 else amp.argmax(1)
+        fq = pae[np.arange(len(rows)), k, 2]
         hz = 2.0 * 2.0 ** fq if cfg.pae_log_freq else 4.0 * fq
         return hz * 60.0
 
