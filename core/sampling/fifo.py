@@ -36,7 +36,7 @@ class SamplerParams:
     """Live sampler settings (a snapshot; the engine swaps it between ticks)."""
 
     window: int = 10  # l: tokens being denoised; also the latency in frames
-    guidance: float = 2.0  # w
+    guidance: float = 1.0  # w
     l_ctx: int = 8  # clean context before the window (trapezoid schedule)
     l_hist: int = 8  # ramp length of the noisier distant history
     substeps: int = 1  # solver steps per emitted token (total NFE per token = window * substeps)
