@@ -48,6 +48,20 @@ def beat_targets(beats: np.ndarray, T: int) -> tuple[np.ndarray, np.ndarray, np.
     return phase, bpm, valid
 
 
+def clip_beat_targets(beats: np.ndarray, tempo: np.ndarray | None, T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``beat_targets`` of a corpus clip: where the clip carries its annotated per-frame
+    ``tempo`` (the synthesizer's ground truth; 0 in silence), that is the bpm target and silent
+    frames are not valid."""
+    phase, bpm, valid = beat_targets(beats, T)
+    if tempo is not None and np.ndim(tempo) == 1:
+        annotated = np.zeros(T)
+        n = min(T, len(tempo))
+        annotated[:n] = np.asarray(tempo, dtype=np.float64)[:n]
+        valid &= annotated > 0
+        bpm = np.where(annotated > 0, annotated, bpm)
+    return phase, bpm, valid
+
+
 def _split_rows(encoder: Any, corpus_dir: Path, splits: tuple[str, ...]) -> dict[str, np.ndarray] | None:
     index = json.loads((corpus_dir / "index.json").read_text())
     X, P, BPM, TT = [], [], [], []
@@ -65,11 +79,8 @@ def _split_rows(encoder: Any, corpus_dir: Path, splits: tuple[str, ...]) -> dict
         ap = Path(c["audio"])
         audio = load_audio(ap if ap.is_absolute() else corpus_dir / ap)
         feats = encoder.encode_offline(audio)
-        phase, bpm, valid = beat_targets(beats, len(feats))
-        if tempo is not None and tempo.ndim == 1 and len(tempo) >= len(feats):
-            annotated = tempo[: len(feats)]
-            valid &= annotated > 0  # silences carry tempo 0
-            bpm = np.where(annotated > 0, annotated, bpm)
+        phase, bpm, valid = (clip_beat_targets(beats, tempo, len(feats)) if tempo is not None and len(tempo) >= len(feats)
+                             else beat_targets(beats, len(feats)))
         X.append(feats[valid]); P.append(phase[valid]); BPM.append(bpm[valid])
         TT.append(np.arange(len(feats))[valid])
     if not X:

@@ -52,7 +52,7 @@ def _read_index(data_dir: Path) -> list[dict]:
 def _clip_beats(data_dir: Path, clip: dict, T: int) -> torch.Tensor:
     """(3, T) per-frame (bpm, beat phase, valid) from the clip's motion file (its ``beats``
     and, where annotated, per-frame ``tempo``; 0 in silence), all invalid without beats."""
-    from core.audio.probe import beat_targets
+    from core.audio.probe import clip_beat_targets
 
     out = torch.zeros(3, T, dtype=torch.float64)
     path = Path(clip["motion"]) if clip.get("motion") else None
@@ -64,12 +64,7 @@ def _clip_beats(data_dir: Path, clip: dict, T: int) -> torch.Tensor:
             return out
         beats = np.asarray(z["beats"])
         tempo = np.asarray(z["tempo"], dtype=np.float64) if "tempo" in z.files else None
-    phase, bpm, valid = beat_targets(beats, T)
-    if tempo is not None and tempo.ndim == 1:
-        annotated = np.zeros(T)
-        annotated[: min(T, len(tempo))] = tempo[:T]
-        valid &= annotated > 0  # silences carry tempo 0
-        bpm = np.where(annotated > 0, annotated, bpm)
+    phase, bpm, valid = clip_beat_targets(beats, tempo, T)
     out[0], out[1], out[2] = torch.from_numpy(bpm), torch.from_numpy(phase), torch.from_numpy(valid.astype(np.float64))
     return out
 
