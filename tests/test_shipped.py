@@ -84,6 +84,6 @@ def test_mute_makes_the_body_settle_and_unmute_brings_the_dance_back(engine_fact
     frames += e.run_offline(90)
     s = mean_joint_speed(np.stack([f.joints for f in frames]), 30)
     dancing, muted, back = s[60:150].mean(), s[240:300].mean(), s[320:].mean()
-    # Measured: 0.097 m/s dancing, 0.014 m/s in the last 2 s of the 5 s mute (idle GT 0.008).
+    # Measured: 0.078 m/s dancing, 0.017 m/s in the last 2 s of the 5 s mute (idle GT 0.008), 0.044 back.
     assert muted < 0.02 and muted < 0.35 * dancing, f"muted {muted:.3f} m/s vs dancing {dancing:.3f}"
     assert back > 2 * muted, "the music is back and so is the dance"
