@@ -141,24 +141,23 @@ def ground_pose(rotations: np.ndarray, root: np.ndarray, offsets: np.ndarray, ta
                 with_joints: bool = False) -> tuple[np.ndarray, ...]:
     """``fit_legs``, then, if a leg still cannot reach, move the pelvis vertically so FK's
     lowest foot joint sits where the targets' lowest foot joint is (on the floor when the
-    targets stand on it), and fit the legs again. Returns (rotations, root), and FK's joint
+    targets stand on it), and fit the legs from there (where the fitted feet would land is found
+    in closed form, so the legs are fitted once). Returns (rotations, root), and FK's joint
     positions of that pose as a third item with ``with_joints``."""
     root = np.array(root, dtype=np.float64)
     rotations = np.asarray(rotations, dtype=np.float64)
     offsets = np.asarray(offsets, dtype=np.float64)
     P0, G0 = _fk_pose(rotations, root, offsets, PARENTS)
     target_low = float(np.min(np.asarray(targets)[list(FEET), 1]))
-    low = _fitted_feet_y(P0, offsets, targets)
+    fit = None
+    low = _fitted_feet_y(P0, offsets, targets)  # the closed form saves a first, trial fit
     if low is None:  # no closed form: fit once to see where the feet land
-        R, J = _fit_legs(rotations, root, offsets, targets, fk=(P0, G0))
-        low = float(J[list(FEET), 1].min())
-    else:
-        R = J = None  # the closed form saves the first of the two fits
+        fit = _fit_legs(rotations, root, offsets, targets, fk=(P0, G0))
+        low = float(fit[1][list(FEET), 1].min())
     dy = target_low - low
     if abs(dy) > 1e-3:
         root[1] += dy
         P0[:, 1] += dy  # a raised pelvis moves every joint by the same amount: no second FK
-        R = None
-    if R is None:
-        R, J = _fit_legs(rotations, root, offsets, targets, fk=(P0, G0))
+        fit = None  # the legs must reach from where the pelvis now is
+    R, J = fit if fit is not None else _fit_legs(rotations, root, offsets, targets, fk=(P0, G0))
     return (R, root, J) if with_joints else (R, root)
