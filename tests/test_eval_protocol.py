@@ -260,3 +260,38 @@ def test_bad_corpora_are_clear_errors(bundle, tmp_path):
     (gone / "audio" / "c0.wav").unlink()
     with pytest.raises(FileNotFoundError, match="c0.wav"):
         generate_split(gone, "test", tmp_path / "o", bundle)
+
+
+def test_energy_profile_free_vs_teacher_forced(bundle, corpus):
+    from core.eval.energy import energy_profile, force_history, gt_latents
+    from core.eval.protocol import corpus_clips, make_engine
+
+    ctl = Controls(encoder="librosa", window=4)
+    r = energy_profile(bundle, corpus, seconds=4.0, block_s=1.0, seeds=(0,), max_clips=2, controls=ctl)
+    assert r["clips"] == 2 and r["block_start_s"] == [0.0, 1.0, 2.0, 3.0]
+    for k in ("gt_mps", "free_mps", "teacher_forced_mps"):
+        assert len(r[k]) == 4 and np.isfinite(r[k]).all() and min(r[k]) >= 0, k
+    assert r["gt_mps"] != r["free_mps"] and r["free_mps"] != r["teacher_forced_mps"]
+    assert np.isfinite(r["free_late_over_gt"]) and np.isfinite(r["teacher_forced_late_over_gt"])
+
+    # teacher forcing puts the clip's own latents into every clean buffer slot
+    clip = corpus_clips(corpus, "test")[0]
+    z = gt_latents(bundle, clip)
+    eng = make_engine(bundle, ctl)
+    for _ in range(30):
+        eng.tick()
+    force_history(eng, z)
+    s = eng.sampler
+    first = s.newest - s.x.shape[1] + 1
+    clean = torch.nonzero((s.k == 0).all(0)).flatten().tolist()
+    assert clean and all(torch.equal(s.x[0, p], z[first + p]) for p in clean if first + p >= 0)
+
+
+def test_energy_profile_refuses_bad_blocks(bundle, corpus):
+    from core.eval.energy import energy_profile
+
+    with pytest.raises(ValueError, match="block_s"):
+        energy_profile(bundle, corpus, seconds=1.0, block_s=2.0, controls=Controls(encoder="librosa"))
+    with pytest.raises(ValueError, match="long enough"):
+        energy_profile(bundle, corpus, seconds=4.0, block_s=1.0, offset_s=30.0, seeds=(0,),
+                       controls=Controls(encoder="librosa", window=4))

@@ -10,6 +10,9 @@
 - ``eval report --data CORPUS --out docs/report [--checkpoint DIR] [--quick] [--minutes M]
   [--ablation-checkpoint NAME=DIR ...]``: protocol + ablations + responsiveness + long horizon, written as
   README.md, results.json and figures (``core.eval.report.run_report``).
+- ``eval energy --data CORPUS [--checkpoint DIR] [--seconds 40] [--offset 0] [--seeds 2] [--max-clips 4] [--json]``:
+  dancing energy (mean joint speed) per 5 s of stream on test clips, free-running vs teacher-forced history
+  vs the ground truth (``core.eval.energy.energy_profile``): where a stream's energy goes.
 
 Parser layout: an optional first positional ``action`` in {run, protocol, report}, default ``run``, so
 ``discoforcing eval --pred A --gt B`` and ``discoforcing eval run --pred A --gt B`` are the same.
@@ -18,7 +21,7 @@ from __future__ import annotations
 
 import argparse
 
-ACTIONS = ("run", "protocol", "report")
+ACTIONS = ("run", "protocol", "report", "energy")
 
 
 def register(subparsers) -> None:
@@ -28,7 +31,8 @@ def register(subparsers) -> None:
     )
     p.add_argument("action", nargs="?", choices=ACTIONS, default="run",
                    help="run (default): metrics of two folders; protocol: generate the test split with the engine "
-                        "and score it; report: the full evaluation report")
+                        "and score it; report: the full evaluation report; energy: free-running vs "
+                        "teacher-forced energy over stream time")
     p.add_argument("--pred", help="[run] folder of generated clips (.npz motion files or .npy (T, 22|24, 3) joints)")
     p.add_argument("--gt", help="[run] folder of ground-truth clips (same formats)")
     p.add_argument("--music", default=None,
@@ -61,6 +65,9 @@ def register(subparsers) -> None:
     g.add_argument("--threads", type=int, default=1,
                    help="[protocol, report] torch threads (default 1: stable per-stream tick times on a shared machine)")
     g.add_argument("--work", default=None, help="[report] folder for the generated clips (default: a new temp dir)")
+    g.add_argument("--seconds", type=float, default=40.0, help="[energy] seconds of each clip to stream (default 40)")
+    g.add_argument("--offset", type=float, default=0.0, help="[energy] start this many seconds into each clip")
+    g.add_argument("--seeds", type=int, default=2, help="[energy] streams per clip and mode (seeds seed..seed+N-1)")
     p.set_defaults(func=handler)
 
 
@@ -138,6 +145,19 @@ def handler(args: argparse.Namespace) -> int:
                    "rows": {f"{r['group']}/{r['setting']}": {k: r.get(k) for k in ("fid_k", "fid_g", "bas", "fsr", "tick_ms_p50")}
                             for r in res["ablations"]["rows"]}}
         emit(summary, args.json)
+        return 0
+    if args.action == "energy":
+        _need(args, ("data",), "energy")
+        import torch
+
+        from core.eval.energy import energy_profile
+
+        torch.set_num_threads(max(1, args.threads))
+        res = energy_profile(args.checkpoint, args.data, seconds=args.seconds, offset_s=args.offset,
+                             seeds=range(args.seed, args.seed + max(1, args.seeds)),
+                             max_clips=4 if args.max_clips is None else args.max_clips, controls=_controls(args),
+                             verbose=not args.json)
+        emit(res, args.json)
         return 0
     if args.action == "protocol":
         _need(args, ("data", "out"), "protocol")

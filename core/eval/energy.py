@@ -1,0 +1,135 @@
+"""Dancing energy over stream time: free-running, teacher-forced history, and the ground truth.
+
+A diagnostic for the calm-dancing problem (the model dances at a fraction of the corpus's
+speed after the first seconds of a track). Per test clip the live engine streams the clip's
+own music from ``offset_s`` on, twice per seed:
+
+- **free**: as in the studio, the history is the model's own output;
+- **teacher-forced**: before every tick, the clean tokens of the sampler's buffer (the history)
+  are overwritten with the VAE latents of the clip's ground-truth motion at the same frames,
+  so each emitted token is the model's continuation of real history.
+
+Mean joint speed (m/s, ``core.eval.streaming.mean_joint_speed``) per block of ``block_s``
+seconds, for both and for the ground truth. If teacher-forced matches the ground truth while
+free-running falls behind, the energy is lost by feeding the model its own history (exposure
+bias), not by the music conditioning or the decoder. Teacher-forced speed also counts any
+disagreement between consecutive emitted tokens (each continues real history, not the one
+before it), so well above the ground truth means jitter, not energy.
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+
+from core.audio import HOP
+from core.engine import Controls, Engine
+
+FPS = 30
+
+
+def gt_latents(bundle, clip) -> torch.Tensor:
+    """The sampler-space (normalized) VAE latents of a corpus clip's motion, (T, Dz)."""
+    from core.motion.io import load_motion
+
+    m = load_motion(clip.motion)
+    x = torch.from_numpy(bundle.normalizer.normalize(m.features).astype(np.float32))[None]
+    with torch.no_grad():
+        mu, _ = bundle.vae.encode(x)
+    return ((mu[0] - torch.as_tensor(bundle.latent_mean)) / torch.as_tensor(bundle.latent_std)).float()
+
+
+def force_history(engine: Engine, latents: torch.Tensor, offset: int = 0) -> None:
+    """Overwrite the clean tokens of the engine's sampler buffer with ``latents`` (token index
+    i of the stream <- latents[offset + i]); tokens outside ``latents`` are left alone."""
+    s = engine.sampler
+    N = s.x.shape[1]
+    first = s.newest - N + 1  # stream index of buffer position 0
+    clean = (s.k == 0).all(0)
+    for pos in range(N):
+        i = offset + first + pos
+        if clean[pos] and 0 <= i < len(latents):
+            s.x[:, pos] = latents[i].to(s.x.dtype)
+
+
+def _stream(bundle, audio: np.ndarray, n: int, controls: Controls, latents: torch.Tensor | None,
+            offset: int) -> np.ndarray:
+    from core.audio.sources import ArraySource
+    from core.eval.protocol import make_engine
+    from core.eval.streaming import mean_joint_speed
+
+    eng = make_engine(bundle, controls)
+    eng.program.set_source(ArraySource(audio, name="clip"))
+    frames = []
+    while len(frames) < n:
+        if latents is not None:
+            force_history(eng, latents, offset)
+        frames.extend(eng.tick())
+    joints = np.stack([f.joints for f in frames[:n]]).astype(np.float64)
+    return mean_joint_speed(joints)
+
+
+def _blocks(speed: np.ndarray, w: int) -> list[float]:
+    return [float(speed[i:i + w].mean()) for i in range(0, len(speed) - w + 1, w)]
+
+
+def energy_profile(checkpoint, corpus_dir: str | Path, split: str = "test", seconds: float = 40.0,
+                   block_s: float = 5.0, seeds: Sequence[int] = (0, 1), max_clips: int | None = 4,
+                   offset_s: float = 0.0, controls: Controls = Controls(), verbose: bool = False) -> dict[str, Any]:
+    """Mean joint speed per ``block_s`` block over the first ``seconds`` of each test clip's
+    music (from ``offset_s``; cut to the clip), free-running and teacher-forced, against the
+    ground truth. Returns the mean curves (block b averaged over the clips that reach it),
+    per-clip curves and the late/GT ratios (blocks after the first 10 s)."""
+    from core.eval.protocol import check_controls, corpus_clips, load_track, resolve_bundle
+    from core.eval.streaming import mean_joint_speed
+
+    if block_s <= 0 or seconds < block_s:
+        raise ValueError(f"need 0 < block_s <= seconds, got block_s={block_s}, seconds={seconds}")
+    bundle = resolve_bundle(checkpoint)
+    check_controls(bundle, controls)
+    clips = corpus_clips(corpus_dir, split)[:max_clips]
+    w = int(round(block_s * FPS))
+    off = int(round(offset_s * FPS))
+    per_clip, warns = [], []
+    for c in clips:
+        tr = load_track(c)
+        z = gt_latents(bundle, c)
+        T = min(len(z), len(tr.audio) // HOP, len(tr.joints))
+        n = min(int(round(seconds * FPS)), T - off)
+        if n < w:
+            warns.append(f"clip {c.id}: {T / FPS:.1f} s is too short for offset {offset_s} s + one block; skipped")
+            continue
+        audio = tr.audio[off * HOP:(off + n) * HOP]
+        gt = _blocks(mean_joint_speed(np.asarray(tr.joints[off:off + n], np.float64)), w)
+        free, forced = [], []
+        for seed in seeds:
+            ctl = dataclasses.replace(controls, seed=int(seed))
+            free.append(_blocks(_stream(bundle, audio, n, ctl, None, off), w))
+            forced.append(_blocks(_stream(bundle, audio, n, ctl, z, off), w))
+        per_clip.append({"clip": c.id, "gt": gt, "free": np.mean(free, 0).tolist(),
+                         "teacher_forced": np.mean(forced, 0).tolist()})
+        if verbose:
+            print(f"energy: {c.id} gt {np.mean(gt):.3f} free {np.mean(free):.3f} forced {np.mean(forced):.3f} m/s",
+                  flush=True)
+    if not per_clip:
+        raise ValueError(f"no {split} clip is long enough for offset {offset_s} s and blocks of {block_s} s")
+    nb = max(len(p["gt"]) for p in per_clip)  # block b: the mean over the clips that reach it
+    n_per_block = [sum(len(p["gt"]) > b for p in per_clip) for b in range(nb)]
+    curve = {k: np.array([np.mean([p[k][b] for p in per_clip if len(p[k]) > b]) for b in range(nb)])
+             for k in ("gt", "free", "teacher_forced")}
+    late = slice(min(int(np.ceil(10.0 / block_s)), nb - 1), nb)  # after the first 10 s (or the last block)
+
+    def ratio(k: str) -> float:
+        g = float(curve["gt"][late].mean())
+        return float(curve[k][late].mean() / g) if g > 0 else float("nan")
+
+    return {"seconds": seconds, "block_s": block_s, "offset_s": offset_s, "seeds": list(map(int, seeds)),
+            "controls": dataclasses.asdict(controls), "clips": len(per_clip),
+            "block_start_s": [i * block_s for i in range(nb)], "clips_per_block": n_per_block,
+            "gt_mps": curve["gt"].round(4).tolist(), "free_mps": curve["free"].round(4).tolist(),
+            "teacher_forced_mps": curve["teacher_forced"].round(4).tolist(),
+            "free_late_over_gt": ratio("free"), "teacher_forced_late_over_gt": ratio("teacher_forced"),
+            "per_clip": per_clip, "warnings": warns}
