@@ -33,13 +33,12 @@ FPS = 30
 
 def gt_latents(bundle, clip) -> torch.Tensor:
     """The sampler-space (normalized) VAE latents of a corpus clip's motion, (T, Dz)."""
+    from core.data.dataset import encode_latents
     from core.motion.io import load_motion
 
-    m = load_motion(clip.motion)
-    x = torch.from_numpy(bundle.normalizer.normalize(m.features).astype(np.float32))[None]
     with torch.no_grad():
-        mu, _ = bundle.vae.encode(x)
-    return ((mu[0] - torch.as_tensor(bundle.latent_mean)) / torch.as_tensor(bundle.latent_std)).float()
+        mu = torch.from_numpy(encode_latents(bundle.vae, [load_motion(clip.motion)], bundle.normalizer)[0])
+    return ((mu - torch.as_tensor(bundle.latent_mean)) / torch.as_tensor(bundle.latent_std)).float()
 
 
 def force_history(engine: Engine, latents: torch.Tensor, offset: int = 0) -> None:
