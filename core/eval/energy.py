@@ -26,9 +26,7 @@ import numpy as np
 import torch
 
 from core.audio import HOP
-from core.engine import Controls, Engine
-
-FPS = 30
+from core.engine import FPS, Controls, Engine
 
 
 def gt_latents(bundle, clip) -> torch.Tensor:
