@@ -42,14 +42,7 @@ def gt_latents(bundle, clip) -> torch.Tensor:
 def force_history(engine: Engine, latents: torch.Tensor, offset: int = 0) -> None:
     """Overwrite the clean tokens of the engine's sampler buffer with ``latents`` (token index
     i of the stream <- latents[offset + i]); tokens outside ``latents`` are left alone."""
-    s = engine.sampler
-    N = s.x.shape[1]
-    first = s.newest - N + 1  # stream index of buffer position 0
-    clean = (s.k == 0).all(0)
-    for pos in range(N):
-        i = offset + first + pos
-        if clean[pos] and 0 <= i < len(latents):
-            s.x[:, pos] = latents[i].to(s.x.dtype)
+    engine.sampler.force_history(latents, offset)
 
 
 def _stream(bundle, audio: np.ndarray, n: int, controls: Controls, latents: torch.Tensor | None,

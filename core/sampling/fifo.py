@@ -178,6 +178,20 @@ class StreamingSampler:
         self.next_emit += len(out)
         return out
 
+    def force_history(self, latents: torch.Tensor, offset: int = 0) -> None:
+        """Teacher forcing: overwrite the buffer's clean tokens with ``latents`` (stream token i
+        <- ``latents[..., offset + i, :]``; (T, Dz) for every stream or (B, T, Dz) per stream).
+        Tokens outside ``latents`` and the noisy window are left alone. Used by the energy
+        diagnostic and by the rollout fine-tune, which start streams on real history."""
+        N = self.x.shape[1]
+        first = self.newest - N + 1  # stream index of buffer position 0
+        clean = (self.k == 0).all(0)
+        T = latents.shape[-2]
+        for pos in range(N):
+            i = offset + first + pos
+            if clean[pos] and 0 <= i < T:
+                self.x[:, pos] = latents[..., i, :].to(self.x.dtype)
+
     # ------------------------------------------------------------------ recovery
     def _nan_reset(self) -> None:
         """Rebuild non-finite tokens from the last finite clean token (or rest) and go on."""
