@@ -180,3 +180,79 @@ def test_event_crops_end_just_after_the_music_stops_or_restarts():
     plain = LatentCrops(z, c, N, events=[np.array([120])], p_event=0.0)
     newest = plain.sample(256, torch.Generator().manual_seed(0))[0][:, -1, 0]
     assert ((newest < 120) | (newest >= 130)).any()
+
+
+def _tiny_df(corpus, out):
+    from core.train.train import train_df, train_vae
+
+    train_vae(corpus, out, preset="tiny", device="cpu", threads=None)
+    train_df(corpus, out, "librosa", preset="tiny", device="cpu", music_encoder=FakeMusic(), threads=None)
+
+
+def test_rollout_rows_are_own_history_and_a_seamless_corpus_window(corpus, tmp_path):
+    """History = the model's free stream (not the corpus); window = the corpus's dynamics moved to
+    start at the history's last token (offset fading by offset_decay per token)."""
+    from core.data.dataset import load_corpus
+    from core.model.checkpoint import load_module
+    from core.train.rollout import RolloutConfig, RolloutPool
+
+    out = tmp_path / "ck"
+    _tiny_df(corpus, out)
+    model = load_module(out / "df_librosa", kind="denoiser")
+    N, W = model.cfg.max_tokens, model.cfg.window
+    rng = np.random.default_rng(0)
+    clips = load_corpus(corpus, ("train",))
+    lat = [rng.standard_normal((len(c.features), model.cfg.latent_dim)).astype(np.float32) for c in clips]
+    mus = [FakeMusic().encode_offline(np.zeros(len(c.features) * HOP, np.float32)) for c in clips]
+    for decay in (1.0, 0.0):
+        cfg = RolloutConfig(rows=2, streams=3, forced=3, free=10, min_free=8, every=2, reuse=1, offset_decay=decay)
+        pool = RolloutPool(lat, mus, N, W, cfg)
+        z, c, k, mask = pool.take(model, 2, torch.Generator().manual_seed(0))
+        assert z.shape == (2, N, model.cfg.latent_dim) and c.shape[:2] == (2, N) and k.shape == (2, N)
+        assert mask[:, N - W:].all() and not mask[:, :N - W].any()
+        assert torch.allclose(k[:, N - W:], torch.arange(1, W + 1, dtype=torch.float32) / W)  # streaming window levels
+        rows = pool.rows_z
+        # which corpus crop each row came from is not kept; check the window against every crop position
+        hist_last, win = rows[:, N - W - 1], rows[:, N - W:]
+        found = 0
+        for zc in lat:
+            zc = torch.from_numpy(zc)
+            for s in range(len(zc) - W):
+                ref = zc[s:s + W]
+                if decay == 1.0:  # offset constant: same frame-to-frame steps as the corpus
+                    d = win - ref
+                    ok = torch.isclose(d, d[:, :1].expand_as(d), atol=1e-5).all(-1).all(-1)
+                else:  # offset gone at once: the corpus window itself
+                    ok = torch.isclose(win, ref, atol=1e-6).all(-1).all(-1)
+                found += int(ok.sum())
+                if decay == 1.0 and ok.any():  # ...and the offset is the history's drift from the corpus
+                    i = int(torch.nonzero(ok)[0])
+                    assert torch.allclose(win[i] - ref, (hist_last[i] - zc[s - 1]).expand(W, -1), atol=1e-5)
+        assert found >= len(rows)
+        # the history is the model's own stream, not corpus latents
+        corpus_tokens = torch.from_numpy(np.concatenate(lat))
+        h = rows[:, :N - W].reshape(-1, rows.shape[-1])
+        dist = torch.cdist(h, corpus_tokens).min(1).values
+        assert (dist > 1e-3).float().mean() > 0.9
+
+
+def test_rollout_finetune_writes_in_place_and_refuses_a_second_time(corpus, tmp_path):
+    from core.model.checkpoint import read_meta
+    from core.train.train import rollout_done, train_rollout
+
+    out = tmp_path / "ck"
+    _tiny_df(corpus, out)
+    before = (out / "df_librosa.safetensors").read_bytes()
+    assert not rollout_done(out, "librosa")
+    rep = train_rollout(corpus, out, "librosa", preset="tiny", device="cpu", music_encoder=FakeMusic(), threads=None)
+    assert rep["steps"] == 6 and np.isfinite(rep["val_loss"])
+    assert rollout_done(out, "librosa") and "rollout" in read_meta(out / "df_librosa")
+    assert (out / "train_df_librosa_rollout/base.safetensors").read_bytes() == before
+    assert (out / "df_librosa.safetensors").read_bytes() != before
+    logs = [json.loads(x) for x in (out / "train_df_librosa_rollout/log.jsonl").read_text().splitlines()]
+    assert max(r.get("refills", 0) for r in logs) >= 1
+    assert "librosa" in load_bundle(out).denoisers
+    with pytest.raises(ValueError, match="already rollout fine-tuned"):
+        train_rollout(corpus, out, "librosa", preset="tiny", device="cpu", music_encoder=FakeMusic(), threads=None)
+    with pytest.raises(FileNotFoundError, match="no df_vqpae.json"):
+        train_rollout(corpus, tmp_path / "empty_ck", "vqpae", preset="tiny", device="cpu", threads=None)

@@ -240,11 +240,12 @@ class Denoiser(nn.Module):
         return out if self.cfg.prediction == "x0" else x - k[..., None] * out
 
     def loss(self, x0: torch.Tensor, c: torch.Tensor, k: torch.Tensor, generator: torch.Generator | None = None,
-             null: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
+             null: torch.Tensor | None = None, loss_mask: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
         """Flow-matching loss in velocity space, masked to tokens with k > 0.
 
         x0 (B, N, Dz) clean (normalized) latents, c (B, N, Dc), k (B, N). ``null`` (B,) bool;
-        when None it is drawn with probability ``cfg.p_uncond`` per sample."""
+        when None it is drawn with probability ``cfg.p_uncond`` per sample. ``loss_mask``
+        (B, N) bool narrows the loss further (rollout rows: the window only)."""
         B = x0.shape[0]
         eps = torch.randn(x0.shape, generator=generator, device=x0.device, dtype=x0.dtype)
         if null is None:
@@ -253,7 +254,8 @@ class Denoiser(nn.Module):
         x = (1 - kk) * x0 + kk * eps
         v_target = eps - x0
         v_hat = self.velocity(x, k, c, null)
-        mask = (k > 0).to(x0.dtype)
+        mask = (k > 0) if loss_mask is None else (k > 0) & loss_mask.to(torch.bool)
+        mask = mask.to(x0.dtype)
         err = (v_hat - v_target).pow(2).mean(-1)
         loss = (err * mask).sum() / mask.sum().clamp(min=1.0)
         return loss, {"loss": loss.item(), "frac_active": mask.mean().item()}

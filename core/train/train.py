@@ -1,5 +1,6 @@
 """Training recipes: ``train_vae``, ``train_music`` (delegates to core.audio), ``train_df``,
-``train_ar`` and ``train_all`` (the shipped recipe, in order, into one checkpoint dir).
+``train_rollout`` (own-history fine-tune of a trained df; not in the shipped recipe), ``train_ar``
+and ``train_all`` (the shipped recipe, in order, into one checkpoint dir).
 
 Every recipe reads a corpus dir, writes its shipped EMA weights as ``<out>/<name>.safetensors``
 + ``.json`` and keeps resumable state, ``log.jsonl``, ``report.json`` and ``loss.png`` in
@@ -28,6 +29,7 @@ from core.model.denoiser import Denoiser, DenoiserConfig
 from core.model.schedules import ScheduleConfig, sample_hybrid_schedule
 from core.model.vae import MotionVAE, VAEConfig
 from core.motion.normalize import Normalizer
+from core.train.rollout import RolloutConfig, RolloutPool
 from core.train.runtime import TrainConfig, barrier, run, setup
 
 
@@ -41,6 +43,9 @@ class Preset:
     ar: ARConfig
     ar_train: TrainConfig
     music_steps: int | None = None  # None: core.audio's own preset decides
+    # rollout fine-tune of df_<encoder> (core.train.rollout), by music encoder; absent: none
+    rollout_train: dict[str, TrainConfig] = dataclasses.field(default_factory=dict)
+    rollout: RolloutConfig = RolloutConfig()
 
 
 PRESETS: dict[str, Preset] = {
@@ -54,6 +59,9 @@ PRESETS: dict[str, Preset] = {
         ar=ARConfig(hidden=32, n_layers=1),
         ar_train=TrainConfig(steps=8, batch=4, lr=3e-3, warmup=2, crop=16, log_every=4, val_every=4, ckpt_every=4, val_batches=1),
         music_steps=10,
+        rollout_train={e: TrainConfig(steps=6, batch=4, lr=1e-4, warmup=1, min_lr_frac=1.0, log_every=2, val_every=3,
+                                      ckpt_every=3, val_batches=1) for e in ("vqpae", "librosa")},
+        rollout=RolloutConfig(rows=2, streams=3, forced=3, free=10, min_free=8, every=2, reuse=1),
     ),
     # Sized for a shared 2-core CPU: each stage has a wall-clock budget (see TrainConfig.time_budget_s)
     # and a step cap. Budgets: vae 10 min, df_vqpae 34 min (its validation loss still falls at
@@ -75,6 +83,11 @@ PRESETS: dict[str, Preset] = {
         ar=ARConfig(hidden=192),
         ar_train=TrainConfig(steps=1500, batch=32, lr=1e-3, warmup=100, crop=64, p_event_crop=0.25, val_every=500,
                              ckpt_every=500, time_budget_s=180),
+        # `train rollout` (not in `train all`): 10 min at a constant small LR from the trained
+        # df_vqpae, a quarter of every batch own-history rows (rollouts take ~40% of the time).
+        rollout_train={"vqpae": TrainConfig(steps=20000, batch=32, lr=1e-4, warmup=50, min_lr_frac=1.0, ema_decay=0.998,
+                                            p_event_crop=0.25, val_every=1000, ckpt_every=500, time_budget_s=600)},
+        rollout=RolloutConfig(),
     ),
 }
 
@@ -259,6 +272,91 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
     if d.main:
         save_module(out_dir / name, ema.cpu(), "denoiser",
                     extra={"preset": preset, "schedule": dataclasses.asdict(sched), "train_schedule": schedule})
+    barrier(d)
+    return report
+
+
+# -- rollout fine-tune -------------------------------------------------------------------------------
+def rollout_done(out_dir, encoder: str = "vqpae") -> bool:
+    """Whether ``<out>/df_<encoder>`` is already the rollout fine-tune (its JSON says so)."""
+    from core.model.checkpoint import read_meta
+
+    stem = Path(out_dir) / f"df_{encoder}"
+    return stem.with_suffix(".json").exists() and "rollout" in read_meta(stem)
+
+
+def train_rollout(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=None, preset: str = "default",
+                  steps: int | None = None, device: str = "auto", seed: int = 0, resume: bool = True, callback=None,
+                  music_encoder=None, threads: int | None = 2, budget_scale: float | None = 1.0) -> dict[str, Any]:
+    """Fine-tune ``<out>/df_<encoder>`` on own-history rollouts (core.train.rollout) and write
+    it back in place, its JSON extended with ``"rollout"`` (the settings). The weights it
+    started from are kept as ``train_df_<encoder>_rollout/base.*``; running it again on a
+    fine-tuned model is refused (train df again first)."""
+    import shutil
+
+    from core.model.checkpoint import read_meta
+
+    P = get_preset(preset)
+    if encoder not in P.rollout_train:
+        raise ValueError(f"preset {preset!r} has no rollout fine-tune for encoder {encoder!r} "
+                         f"(it has {sorted(P.rollout_train)})")
+    tc = _with_steps(P.rollout_train[encoder], steps, budget_scale)
+    dev, d = setup(device, threads)
+    data_dir, out_dir = Path(data_dir), Path(out_dir)
+    name = f"df_{encoder}"
+    stem, state_dir = out_dir / name, out_dir / f"train_{name}_rollout"
+    if not stem.with_suffix(".json").exists():
+        raise FileNotFoundError(f"{out_dir}: no {name}.json (train it first: `discoforcing train df --encoder {encoder} --out {out_dir}`)")
+    if rollout_done(out_dir, encoder):
+        raise ValueError(f"{stem}.json: already rollout fine-tuned (its base is in {state_dir}/base.*); "
+                         f"train df again to start over")
+    base = state_dir / "base"
+    if d.main:
+        fresh = not base.with_suffix(".safetensors").exists() or (
+            base.with_suffix(".safetensors").read_bytes() != stem.with_suffix(".safetensors").read_bytes())
+        if fresh:  # a new base (first run, or df was retrained): old fine-tune state is stale
+            shutil.rmtree(state_dir, ignore_errors=True)
+            state_dir.mkdir(parents=True)
+            for ext in (".safetensors", ".json"):
+                shutil.copyfile(stem.with_suffix(ext), base.with_suffix(ext))
+    barrier(d)
+    vae_dir = Path(vae_dir) if vae_dir is not None else out_dir
+    music_dir = Path(music_dir) if music_dir is not None else out_dir
+    vae, lat_tr, lat_va, mus_tr, mus_va, train_clips = _latent_data(data_dir, out_dir, vae_dir, music_dir, encoder, music_encoder, d)
+    model = load_module(base, kind="denoiser")
+    cfg, meta = model.cfg, read_meta(base)
+    sched = ScheduleConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in meta.get("schedule", {}).items()})
+    rc = P.rollout
+    if not 0 < rc.rows < tc.batch:
+        raise ValueError(f"rollout rows must be in [1, batch - 1] = [1, {tc.batch - 1}], got {rc.rows}")
+    events = [c.transitions() for c in train_clips]
+    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, events, tc.p_event_crop)
+    vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens) if lat_va is not None else crops
+    from core.sampling.fifo import SamplerParams
+
+    pool = RolloutPool(lat_tr, mus_tr, cfg.max_tokens, cfg.window, rc, SamplerParams(window=cfg.window), events, tc.p_event_crop)
+    N, n_corpus = cfg.max_tokens, tc.batch - rc.rows
+    model.train()
+
+    def batch_loss(lm, g):
+        z, c = crops.sample(n_corpus, g)
+        k, _ = sample_hybrid_schedule(n_corpus, N, sched, g)
+        zr, cr, kr, mr = pool.take(model, rc.rows, g)
+        mask = torch.cat([torch.ones(n_corpus, N, dtype=torch.bool), mr])
+        loss, logs = lm(torch.cat([z, zr]).to(dev), torch.cat([c, cr]).to(dev), torch.cat([k, kr]).to(dev), g,
+                        loss_mask=mask.to(dev))
+        return loss, {**logs, "refills": pool.refills}
+
+    def vsample(g):
+        z, c = vcrops.sample(tc.batch, g)
+        return z, c, sample_hybrid_schedule(tc.batch, N, sched, g)[0]
+
+    val_fn = _val_fn(vsample, lambda m, b, g: m.loss(b[0].to(dev), b[1].to(dev), b[2].to(dev), g)[0], tc.val_batches)
+    ema, report = run(f"{name}_rollout", model, batch_loss, val_fn, tc, state_dir.parent, dev, d, seed, resume, callback,
+                      meta={"preset": preset, "encoder": encoder, "clips": len(train_clips), "rollout": dataclasses.asdict(rc)})
+    if d.main:
+        extra = {k: v for k, v in meta.items() if k not in ("kind", "version", "config")}
+        save_module(stem, ema.cpu(), "denoiser", extra={**extra, "rollout": dataclasses.asdict(rc)})
     barrier(d)
     return report
 

@@ -1,4 +1,7 @@
-"""``discoforcing train vae|music|df|ar|all``: train the models (resumes from --out)."""
+"""``discoforcing train vae|music|df|rollout|ar|all``: train the models (resumes from --out).
+
+``rollout`` fine-tunes the trained ``df_<encoder>`` in --out on its own streamed history
+(core.train.rollout); it is not part of ``all`` (README: what it does and does not fix)."""
 from __future__ import annotations
 
 import argparse
@@ -7,11 +10,11 @@ from discoforcing.commands._util import emit
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("train", help="train the VAE, music encoder, diffusion-forcing model, AR baseline, or all",
+    p = sub.add_parser("train", help="train the VAE, music encoder, diffusion-forcing model (and its rollout fine-tune), AR baseline, or all",
                        description="Train into --out; re-running the same command resumes (Ctrl-C saves a resumable checkpoint). "
                                    "`train all --data DIR --out DIR` runs the whole shipped recipe into one checkpoint dir. "
                                    "Runs under torchrun with DDP.")
-    p.add_argument("what", choices=["vae", "music", "df", "ar", "all"])
+    p.add_argument("what", choices=["vae", "music", "df", "rollout", "ar", "all"])
     p.add_argument("--data", required=True, help="corpus directory (index.json)")
     p.add_argument("--out", required=True, help="checkpoint directory to write (and resume from)")
     p.add_argument("--preset", default="default", choices=["tiny", "default"])
@@ -49,6 +52,9 @@ def handler(args: argparse.Namespace) -> int:
     elif args.what == "df":
         rep = T.train_df(args.data, args.out, args.encoder, vae_dir=args.vae, music_dir=args.music, steps=args.steps,
                          prediction=args.prediction, schedule=args.schedule, resume=resume, **common, **budget)
+    elif args.what == "rollout":
+        rep = T.train_rollout(args.data, args.out, args.encoder, vae_dir=args.vae, music_dir=args.music, steps=args.steps,
+                              resume=resume, **common, **budget)
     elif args.what == "ar":
         rep = T.train_ar(args.data, args.out, args.encoder, vae_dir=args.vae, music_dir=args.music, steps=args.steps,
                          resume=resume, **common, **budget)
