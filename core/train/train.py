@@ -291,7 +291,8 @@ def train_rollout(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music
     """Fine-tune ``<out>/df_<encoder>`` on own-history rollouts (core.train.rollout) and write
     it back in place, its JSON extended with ``"rollout"`` (the settings). The weights it
     started from are kept as ``train_df_<encoder>_rollout/base.*``; running it again on a
-    fine-tuned model is refused (train df again first)."""
+    fine-tuned model is refused (train df again first). A resumed run refills its rollout
+    pool from the saved weights, so it is not bit-identical to an uninterrupted one."""
     import shutil
 
     from core.model.checkpoint import read_meta
