@@ -263,7 +263,7 @@ def test_bad_corpora_are_clear_errors(bundle, tmp_path):
 
 
 def test_energy_profile_free_vs_teacher_forced(bundle, corpus):
-    from core.eval.energy import energy_profile, force_history, gt_latents
+    from core.eval.energy import energy_profile, gt_latents
     from core.eval.protocol import corpus_clips, make_engine
 
     ctl = Controls(encoder="librosa", window=4)
@@ -280,7 +280,7 @@ def test_energy_profile_free_vs_teacher_forced(bundle, corpus):
     eng = make_engine(bundle, ctl)
     for _ in range(30):
         eng.tick()
-    force_history(eng, z)
+    eng.sampler.force_history(z)
     s = eng.sampler
     first = s.newest - s.x.shape[1] + 1
     clean = torch.nonzero((s.k == 0).all(0)).flatten().tolist()

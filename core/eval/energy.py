@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from core.audio import HOP
-from core.engine import FPS, Controls, Engine
+from core.engine import FPS, Controls
 
 
 def gt_latents(bundle, clip) -> torch.Tensor:
@@ -37,12 +37,6 @@ def gt_latents(bundle, clip) -> torch.Tensor:
     with torch.no_grad():
         mu = torch.from_numpy(encode_latents(bundle.vae, [load_motion(clip.motion)], bundle.normalizer)[0])
     return ((mu - torch.as_tensor(bundle.latent_mean)) / torch.as_tensor(bundle.latent_std)).float()
-
-
-def force_history(engine: Engine, latents: torch.Tensor, offset: int = 0) -> None:
-    """Overwrite the clean tokens of the engine's sampler buffer with ``latents`` (token index
-    i of the stream <- latents[offset + i]); tokens outside ``latents`` are left alone."""
-    engine.sampler.force_history(latents, offset)
 
 
 def _stream(bundle, audio: np.ndarray, n: int, controls: Controls, latents: torch.Tensor | None,
@@ -56,7 +50,7 @@ def _stream(bundle, audio: np.ndarray, n: int, controls: Controls, latents: torc
     frames = []
     while len(frames) < n:
         if latents is not None:
-            force_history(eng, latents, offset)
+            eng.sampler.force_history(latents, offset)
         frames.extend(eng.tick())
     joints = np.stack([f.joints for f in frames[:n]]).astype(np.float64)
     return mean_joint_speed(joints)

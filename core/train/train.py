@@ -333,9 +333,7 @@ def train_rollout(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music
     events = [c.transitions() for c in train_clips]
     crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, events, tc.p_event_crop)
     vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens) if lat_va is not None else crops
-    from core.sampling.fifo import SamplerParams
-
-    pool = RolloutPool(lat_tr, mus_tr, cfg.max_tokens, cfg.window, rc, SamplerParams(window=cfg.window), events, tc.p_event_crop)
+    pool = RolloutPool(lat_tr, mus_tr, cfg.max_tokens, cfg.window, rc, events=events, p_event=tc.p_event_crop)
     N, n_corpus = cfg.max_tokens, tc.batch - rc.rows
     model.train()
 
