@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import torch
 
 from core.data.dataset import LatentCrops
-from core.model.schedules import mono_schedule, trap_schedule
+from core.model.schedules import ScheduleConfig, mono_schedule, trap_schedule
 from core.sampling.fifo import SamplerParams, StreamingSampler
 
 
@@ -43,8 +43,6 @@ class RolloutConfig:
     reuse: int = 2  # each row is trained on this many times (fresh noise and levels each time)
     offset_decay: float = 0.9  # per token: how fast the window's offset to the corpus fades
     p_trap: float = 0.5  # rows with trapezoid-noised history (the rest monotonic), as TG sees it
-    l_ctx: tuple[int, int] = (2, 16)
-    l_hist: tuple[int, int] = (2, 24)
 
 
 class RolloutPool:
@@ -52,14 +50,16 @@ class RolloutPool:
 
     ``take(model, n, g)`` returns ``(z (n, N, Dz), c (n, N, Dc), k (n, N), loss_mask (n, N))``
     for a buffer of ``N = max_tokens`` tokens: history = the model's own free stream, window
-    (the last ``window`` tokens) = the offset-corrected corpus window, noised by ``k``."""
+    (the last ``window`` tokens) = the offset-corrected corpus window, noised by ``k``; the
+    trapezoid's l_ctx / l_hist ranges are the denoiser's training ``schedule``'s."""
 
     def __init__(self, latents, music, max_tokens: int, window: int, cfg: RolloutConfig = RolloutConfig(),
-                 sampler: SamplerParams | None = None, events=None, p_event: float = 0.0) -> None:
+                 sampler: SamplerParams | None = None, events=None, p_event: float = 0.0,
+                 schedule: ScheduleConfig = ScheduleConfig()) -> None:
         if not 1 <= window < max_tokens:
             raise ValueError(f"window must be in [1, {max_tokens - 1}], got {window}")
         self.N, self.W, self.H = int(max_tokens), int(window), int(max_tokens) - int(window)
-        self.cfg = cfg
+        self.cfg, self.schedule = cfg, schedule
         self.params = sampler or SamplerParams(window=self.W)
         # crop = H real tokens before the stream starts + the stream + one window after it
         self.length = self.H + cfg.forced + cfg.free + self.W
@@ -107,14 +107,14 @@ class RolloutPool:
     def levels(self, n: int, g: torch.Generator) -> torch.Tensor:
         """Noise levels of rollout rows: the streaming window at the tail (monotonic), and for
         ``p_trap`` of the rows the history re-noised by the trapezoid schedule too."""
-        cfg = self.cfg
+        sc = self.schedule
         t = torch.arange(self.N, dtype=torch.float32)[None]
         tau = float(self.N - 1)
-        ctx = torch.randint(cfg.l_ctx[0], cfg.l_ctx[1] + 1, (n, 1), generator=g).float()
-        lh = torch.randint(cfg.l_hist[0], cfg.l_hist[1] + 1, (n, 1), generator=g).float().clamp(min=1.0)
+        ctx = torch.randint(sc.l_ctx[0], sc.l_ctx[1] + 1, (n, 1), generator=g).float()
+        lh = torch.randint(sc.l_hist[0], sc.l_hist[1] + 1, (n, 1), generator=g).float().clamp(min=1.0)
         km = mono_schedule(t, tau, self.W).expand(n, self.N)
         kt = trap_schedule(t, tau, self.W, ctx, lh)
-        return torch.where(torch.rand(n, 1, generator=g) < cfg.p_trap, kt, km).contiguous()
+        return torch.where(torch.rand(n, 1, generator=g) < self.cfg.p_trap, kt, km).contiguous()
 
     def take(self, model, n: int, g: torch.Generator):
         if self.rows_z is None or self.next + n > len(self.rows_z):

@@ -13,6 +13,7 @@ from measured it/s so that vae + music + df_vqpae + df_librosa + ar fit in about
 from __future__ import annotations
 
 import dataclasses
+import shutil
 import sys
 import time
 from dataclasses import dataclass, replace
@@ -24,7 +25,7 @@ import torch
 
 from core.data.dataset import FrameCrops, LatentCrops, encode_latents, load_corpus, music_features
 from core.model.ar_baseline import ARBaseline, ARConfig
-from core.model.checkpoint import load_module, save_module, save_tensors
+from core.model.checkpoint import load_module, read_meta, save_module, save_tensors
 from core.model.denoiser import Denoiser, DenoiserConfig
 from core.model.schedules import ScheduleConfig, sample_hybrid_schedule
 from core.model.vae import MotionVAE, VAEConfig
@@ -279,8 +280,6 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
 # -- rollout fine-tune -------------------------------------------------------------------------------
 def rollout_done(out_dir, encoder: str = "vqpae") -> bool:
     """Whether ``<out>/df_<encoder>`` is already the rollout fine-tune (its JSON says so)."""
-    from core.model.checkpoint import read_meta
-
     stem = Path(out_dir) / f"df_{encoder}"
     return stem.with_suffix(".json").exists() and "rollout" in read_meta(stem)
 
@@ -293,10 +292,6 @@ def train_rollout(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music
     started from are kept as ``train_df_<encoder>_rollout/base.*``; running it again on a
     fine-tuned model is refused (train df again first). A resumed run refills its rollout
     pool from the saved weights, so it is not bit-identical to an uninterrupted one."""
-    import shutil
-
-    from core.model.checkpoint import read_meta
-
     P = get_preset(preset)
     if encoder not in P.rollout_train:
         raise ValueError(f"preset {preset!r} has no rollout fine-tune for encoder {encoder!r} "
@@ -333,7 +328,8 @@ def train_rollout(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music
     events = [c.transitions() for c in train_clips]
     crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, events, tc.p_event_crop)
     vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens) if lat_va is not None else crops
-    pool = RolloutPool(lat_tr, mus_tr, cfg.max_tokens, cfg.window, rc, events=events, p_event=tc.p_event_crop)
+    pool = RolloutPool(lat_tr, mus_tr, cfg.max_tokens, cfg.window, rc, events=events, p_event=tc.p_event_crop,
+                       schedule=sched)
     N, n_corpus = cfg.max_tokens, tc.batch - rc.rows
     model.train()
 
