@@ -10,6 +10,7 @@ allows, so the real-time path and the tested path are one code path.
 from __future__ import annotations
 
 import dataclasses
+import os
 import threading
 import time
 import traceback
@@ -120,7 +121,7 @@ class Engine:
 
     def __init__(self, bundle, program=None, clock=None, controls: Controls | None = None,
                  offsets: np.ndarray | None = None, music_checkpoint: str | Path | None = None,
-                 foot_ik: bool = True, smoothing: bool = True) -> None:
+                 foot_ik: bool = True, smoothing: bool = True, realtime: bool = False) -> None:
         from core.audio.clock import MonotonicClock
         from core.audio.program import AudioProgram
 
@@ -129,6 +130,9 @@ class Engine:
         self.clock = clock if clock is not None else MonotonicClock()
         self.offsets = np.asarray(REST_OFFSETS if offsets is None else offsets, dtype=np.float64)
         self.foot_ik = foot_ik
+        # Ask for real-time scheduling of the engine thread when it starts (``thread_priority``).
+        self.realtime = bool(realtime)
+        self.priority = "not started"
         # The jitter filter (core.motion.smoothing); an attribute, so it can be switched live.
         self.smoothing = bool(smoothing)
         self.smoother = OneEuroPose()
@@ -159,10 +163,12 @@ class Engine:
     # ------------------------------------------------------------ construction
     @classmethod
     def from_checkpoint(cls, checkpoint_dir: str | Path | None = None, clock=None, program=None,
-                        controls: Controls | None = None, offsets: np.ndarray | None = None) -> "Engine":
+                        controls: Controls | None = None, offsets: np.ndarray | None = None,
+                        realtime: bool = False) -> "Engine":
         from core.model.bundle import load_bundle
 
-        return cls(load_bundle(checkpoint_dir), program=program, clock=clock, controls=controls, offsets=offsets)
+        return cls(load_bundle(checkpoint_dir), program=program, clock=clock, controls=controls, offsets=offsets,
+                   realtime=realtime)
 
     def _encoder(self, kind: str):
         if kind not in self._encoders:
@@ -281,7 +287,7 @@ class Engine:
         """Consume music frame ``tau`` and return the frames emitted (one in steady state;
         none or several for a few ticks after the window length changes). Never raises on
         bad audio or a bad model step: errors are recorded and the stream goes on."""
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.thread_time()
         ctl = self._controls
         try:
             self._apply_controls(ctl)
@@ -307,7 +313,10 @@ class Engine:
         t3 = time.perf_counter()
         self.tau += 1
         events = tuple(self._drain_events())
-        timings = {"music_ms": (t1 - t0) * 1e3, "sampler_ms": (t2 - t1) * 1e3, "decode_ms": (t3 - t2) * 1e3}
+        # cpu_ms: this thread's own CPU time; wall minus cpu is time spent waiting (for a core
+        # or for the GIL), which is what other processes and threads cost the tick
+        timings = {"music_ms": (t1 - t0) * 1e3, "sampler_ms": (t2 - t1) * 1e3, "decode_ms": (t3 - t2) * 1e3,
+                   "cpu_ms": (time.thread_time() - cpu0) * 1e3}
         frames = [
             Frame(index=index, music_time_s=index / FPS, energy=float(readout.get("energy", 0.0)),
                   beat_phase=float(readout.get("phase", 0.0)), tempo_bpm=float(readout.get("bpm", 0.0)),
@@ -394,6 +403,8 @@ class Engine:
 
     def _loop(self) -> None:
         """Tick whenever the playhead has passed the end of the next music frame."""
+        self.priority = thread_priority() if self.realtime else "normal"
+        rt = self.priority.startswith("real-time")
         while not self._stop.is_set():
             try:
                 due = int(self.clock.now_samples()) // HOP
@@ -402,12 +413,31 @@ class Engine:
                         self._error(f"engine: {due - self.tau} frames behind; skipping ahead", log_only=True)
                         self.tau = due - 1
                     self.tick()
+                    if rt and due - self.tau > 1:
+                        # catching up at real-time priority: leave the core to others between ticks
+                        self._stop.wait(0.0005)
                     continue
                 wait = ((self.tau + 1) * HOP - self.clock.now_samples()) / SR
                 self._stop.wait(min(max(wait, 0.001), 0.02))
             except Exception as e:  # keep the loop alive whatever happens inside a tick
                 self._error(f"engine: {e}")
                 self._stop.wait(0.01)
+
+
+def thread_priority(rt_priority: int = 10) -> str:
+    """Ask the OS to run the CALLING thread under real-time round-robin scheduling
+    (``SCHED_RR``, priority ``rt_priority``), as audio software does for its callback thread.
+    A tick needs ~5 ms of CPU every 33 ms; under normal scheduling, busy processes on a small
+    machine (software-rendered browser pages on the same 2 cores) keep it waiting for a core
+    for tens of ms (``studio.bench``). Where the OS refuses (no CAP_SYS_NICE / RLIMIT_RTPRIO,
+    not Linux), nothing changes. Returns what the thread got, for the page and the logs."""
+    if not hasattr(os, "sched_setscheduler") or not hasattr(os, "SCHED_RR"):
+        return "normal (real-time scheduling is not available on this OS)"
+    try:
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(int(rt_priority)))
+    except (OSError, ValueError) as e:
+        return f"normal (real-time scheduling refused: {getattr(e, 'strerror', None) or e})"
+    return f"real-time (SCHED_RR {int(rt_priority)})"
 
 
 @dataclass

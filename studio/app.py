@@ -51,6 +51,9 @@ class StudioConfig:
     # torch CPU threads. One is as fast for the live network (a few small matmuls a tick) and
     # leaves the other core to the web server, the robot simulation and the browser itself.
     threads: int = 1
+    # The engine thread asks the OS for real-time scheduling (granted to root or an rtprio
+    # limit, as for audio software; otherwise it runs as before and the page says so).
+    realtime: bool = True
 
 
 class Studio:
@@ -79,7 +82,7 @@ class Studio:
 
         # --- the bodies, the motion source, music and sound
         avatar, avatar_notes, offsets = load_avatar(config.smpl_model)
-        opened = open_source(config.checkpoint, config.motion, offsets=offsets)
+        opened = open_source(config.checkpoint, config.motion, offsets=offsets, realtime=config.realtime)
         self.source, self.kind = opened.source, opened.kind
         self.program, self.clock = self.source.program, self.source.clock
         self.tracks = TrackList(demo_tracks())
@@ -378,6 +381,9 @@ class Studio:
             f"**A/V delay** {delay * 1e3:.0f} ms" + ("" if self.output.available else " (no sound device)"),
             f"**Tick** {p50:.1f} ms p50 / {BUDGET_MS:.1f} ms budget · **fps** {fps:.0f}",
         ]
+        prio = getattr(self.source, "priority", None)
+        if prio:
+            lines.append(f"**Engine thread** {prio}")
         if f is not None:
             lines.append(f"**Music** {f.music_time_s:.1f} s · {f.tempo_bpm:.0f} bpm · energy {f.energy:.3f}")
         if metrics:

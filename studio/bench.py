@@ -4,6 +4,10 @@ Starts the studio on the shipped checkpoint (no sound device), connects N headle
 pages, and reads the engine's own per-tick timings for ``seconds`` with each N. Chromium
 renders through SwiftShader here, so on a 2-core machine the browsers also compete with the
 engine for the CPU: the figure is an upper bound on what a real GPU browser costs.
+
+Per N: wall time of a tick (p50/p99, what the budget is about) and the engine thread's own CPU
+time (``cpu_ms``; wall minus CPU is waiting for a core or for the GIL), and the scheduling the
+engine thread got (``core.engine.thread_priority``: real-time where the OS allows it).
 """
 from __future__ import annotations
 
@@ -25,15 +29,15 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def bench_browsers(clients=(0, 1, 4), seconds: float = 20.0) -> dict:
+def bench_browsers(clients=(0, 1, 4), seconds: float = 20.0, realtime: bool = True) -> dict:
     from playwright.sync_api import sync_playwright
 
     from studio.app import Studio, StudioConfig
 
-    studio = Studio(StudioConfig(port=_free_port(), sound=False))
-    ticks: list[tuple[float, float]] = []
-    studio.source.subscribe(lambda f: ticks.append((time.monotonic(), f.tick_ms)))
-    out = {}
+    studio = Studio(StudioConfig(port=_free_port(), sound=False, realtime=realtime))
+    ticks: list[tuple[float, float, float]] = []
+    studio.source.subscribe(lambda f: ticks.append((time.monotonic(), f.tick_ms, f.timings.get("cpu_ms", float("nan")))))
+    out: dict = {}
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
@@ -47,16 +51,19 @@ def bench_browsers(clients=(0, 1, 4), seconds: float = 20.0) -> dict:
                 time.sleep(2.0)
                 t0 = time.monotonic()
                 time.sleep(seconds)
-                sel = np.array([ms for t, ms in ticks if t >= t0])
-                out[str(n)] = {"ticks": int(len(sel)), "tick_ms_p50": float(np.median(sel)) if len(sel) else None,
-                               "tick_ms_p99": float(np.percentile(sel, 99)) if len(sel) else None,
-                               "frames_per_s": len(sel) / seconds}
+                sel = np.array([(ms, cpu) for t, ms, cpu in ticks if t >= t0]).reshape(-1, 2)
+                q = lambda col, pct: float(np.percentile(sel[:, col], pct)) if len(sel) else None  # noqa: E731
+                out[str(n)] = {"ticks": int(len(sel)), "tick_ms_p50": q(0, 50), "tick_ms_p99": q(0, 99),
+                               "cpu_ms_p50": q(1, 50), "cpu_ms_p99": q(1, 99), "frames_per_s": len(sel) / seconds}
             browser.close()
+        out["engine_thread"] = getattr(studio.source, "priority", None)
     finally:
         studio.close()
     return out
 
 
 if __name__ == "__main__":
-    secs = float(sys.argv[1]) if len(sys.argv) > 1 else 20.0
-    print(json.dumps(bench_browsers(seconds=secs), indent=2))
+    # python -m studio.bench [SECONDS] [--normal]   (--normal: no real-time request for the engine thread)
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    secs = float(args[0]) if args else 20.0
+    print(json.dumps(bench_browsers(seconds=secs, realtime="--normal" not in sys.argv), indent=2))

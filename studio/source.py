@@ -50,8 +50,9 @@ def _demo_take() -> tuple[Any, str]:
 
 
 def open_source(checkpoint: str | Path | None = None, motion: str | Path | None = None,
-                clock: Any = None, program: Any = None, offsets: Any = None) -> Opened:
+                clock: Any = None, program: Any = None, offsets: Any = None, realtime: bool = False) -> Opened:
     """The engine on ``checkpoint`` (default: the shipped one), or a playback of ``motion``.
+    ``realtime``: the engine thread asks for real-time scheduling (``core.engine.thread_priority``).
 
     ``motion`` given: play that take. Otherwise try the engine; if it is not there or has no
     trained checkpoint, play a demo take and explain why in ``notes``.
@@ -71,7 +72,7 @@ def open_source(checkpoint: str | Path | None = None, motion: str | Path | None 
     else:
         try:
             kw = {} if offsets is None else {"offsets": offsets}
-            eng = Engine.from_checkpoint(checkpoint_dir=checkpoint, clock=clock, program=program, **kw)
+            eng = Engine.from_checkpoint(checkpoint_dir=checkpoint, clock=clock, program=program, realtime=realtime, **kw)
             return Opened(eng, "engine", [])
         except FileNotFoundError as e:
             if checkpoint is not None:

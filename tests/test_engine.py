@@ -87,7 +87,7 @@ def test_frames_index_music_time_and_latency(bundle):
     assert [f.index for f in frames] == list(range(-5, 15))
     f = frames[-1]
     assert f.joints.shape == (22, 3) and f.rotations.shape == (22, 3, 3) and f.features.shape == (272,)
-    assert set(f.timings) == {"music_ms", "sampler_ms", "decode_ms"}
+    assert set(f.timings) == {"music_ms", "sampler_ms", "decode_ms", "cpu_ms"}
 
 
 def test_controls_are_clamped_and_reported():
@@ -157,6 +157,33 @@ def test_the_thread_ticks_on_the_audio_clock(bundle):
     # ~30 ticks per second of playhead; allow for start-up and a busy machine.
     assert 15 <= len(got) <= 35, len(got)
     assert [f.index for f in got] == list(range(got[0].index, got[0].index + len(got)))
+
+
+def test_a_realtime_engine_thread_gets_what_it_reports_and_ticks_as_before(bundle):
+    import os
+
+    from core.engine import thread_priority
+
+    clock = MonotonicClock()
+    e = Engine(bundle, program=AudioProgram(ArraySource(music(5.0))), clock=clock,
+               controls=Controls(encoder="librosa", window=6), realtime=True)
+    got = []
+    e.subscribe(got.append)
+    e.start()
+    time.sleep(0.8)
+    tid = e._thread.native_id
+    policy = os.sched_getscheduler(tid) if hasattr(os, "sched_getscheduler") else None
+    e.stop()
+    assert e.priority.startswith(("real-time", "normal ("))
+    if policy is not None:  # what the page says is what the OS gave the thread
+        assert (policy == os.SCHED_RR) == e.priority.startswith("real-time"), (policy, e.priority)
+    assert len(got) >= 10 and [f.index for f in got] == list(range(got[0].index, got[0].index + len(got)))
+    assert all(0 < f.timings["cpu_ms"] <= f.tick_ms + 1.0 for f in got)
+    # the calling thread keeps normal scheduling unless it asks; a plain engine never asks
+    assert Engine(bundle, controls=Controls(encoder="librosa", window=6)).realtime is False
+    if hasattr(os, "sched_getscheduler"):
+        assert os.sched_getscheduler(0) == os.SCHED_OTHER
+    assert callable(thread_priority)
 
 
 def test_generate_writes_a_valid_motion_file(bundle, tmp_path, monkeypatch):
