@@ -134,3 +134,59 @@ def test_the_frozen_guided_step_matches_the_eager_guided_step():
         a = m.fast_guided_step(x, k, c, eps2, k_hist, w, dt, False)[0]
         b = m.fast_guided_step(x, k, c, -eps2, k_hist, w, dt, False)[0]
         assert torch.equal(a, b)
+
+
+def test_intensity_conditioning_starts_as_the_plain_model_and_its_predictor_is_causal():
+    # e_in is zero-initialized: an intensity model loaded from a plain one gives its outputs
+    plain = make()
+    torch.manual_seed(0)
+    m = Denoiser(DenoiserConfig(**{**plain.cfg.__dict__, "intensity": True, "intensity_pool": 3})).eval()
+    missing, unexpected = m.load_state_dict(plain.state_dict(), strict=False)
+    assert not unexpected and all(n.startswith(("e_in", "intensity_")) for n in missing)
+    x, k, c = inputs()
+    assert torch.allclose(m.velocity(x, k, c), plain.velocity(x, k, c))
+    with torch.no_grad():
+        m.e_in.weight.normal_()
+        m.intensity_w.normal_()
+        m.intensity_b.fill_(3.0)
+    e = torch.rand(2, 10)
+    assert not torch.allclose(m.velocity(x, k, c, intensity=e), m.velocity(x, k, c, intensity=e + 1))
+    # the predictor: token t sees the music of tokens t-2..t only (pool 3), never later ones
+    c2 = c.clone()
+    c2[:, 6:] += 10.0
+    p1, p2 = m.predict_intensity(c), m.predict_intensity(c2)
+    assert torch.allclose(p1[:, :6], p2[:, :6]) and not torch.allclose(p1[:, 6:], p2[:, 6:])
+    c3 = c.clone()
+    c3[:, :3] -= 10.0  # older than token 5's pool
+    assert torch.allclose(m.predict_intensity(c3)[:, 5:], p1[:, 5:])
+    assert (p1 >= 0).all()
+    # dropping the condition drops e_t with the music
+    null = torch.ones(2, dtype=torch.bool)
+    assert torch.allclose(m.velocity(x, k, c, null, intensity=e), m.velocity(x, k, c, null, intensity=e + 1))
+    plain_m = make()
+    with pytest.raises(ValueError, match="not intensity-conditioned"):
+        from core.model.denoiser import fit_intensity
+
+        fit_intensity(plain_m, [c[0].numpy()], [e[0].numpy()])
+
+
+def test_fit_intensity_recovers_a_linear_map_of_the_pooled_music():
+    import numpy as np
+
+    from core.model.denoiser import fit_intensity
+
+    torch.manual_seed(0)
+    m = Denoiser(DenoiserConfig(latent_dim=6, music_dim=5, d_model=32, n_layers=1, n_heads=2, max_tokens=12,
+                                intensity=True, intensity_pool=4))
+    rng = np.random.default_rng(0)
+    music = [rng.normal(size=(300, 5)).astype(np.float32) for _ in range(3)]
+    w_true = np.array([0.3, -0.2, 0.0, 0.1, 0.05])
+    target = []
+    for c in music:
+        pooled = m.pooled_music(torch.from_numpy(c)).numpy()
+        target.append((pooled @ w_true + 1.0).astype(np.float32))  # positive: no clipping
+    fit = fit_intensity(m, music, target, ridge=1e-6)
+    assert fit["r2"] > 0.999
+    assert torch.allclose(m.intensity_w, torch.tensor(w_true, dtype=torch.float32), atol=1e-3)
+    assert abs(float(m.intensity_b) - 1.0) < 1e-3
+    assert abs(float(m.intensity_mean) - fit["mean_mps"]) < 1e-6

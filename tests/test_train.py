@@ -182,6 +182,55 @@ def test_event_crops_end_just_after_the_music_stops_or_restarts():
     assert ((newest < 120) | (newest >= 130)).any()
 
 
+def test_intensity_crops_carry_the_ground_truths_smoothed_joint_speed_with_their_frames():
+    import numpy as np
+    import torch
+
+    from core.data.dataset import LatentCrops, dance_intensity
+
+    T, N = 200, 16
+    z = [np.arange(T, dtype=np.float32)[:, None].repeat(2, 1)]
+    c = [np.zeros((T, 3), np.float32)]
+    e = [np.arange(T, dtype=np.float32) * 10]
+    for p_event in (0.0, 1.0):
+        zz, cc, ee = LatentCrops(z, c, N, events=[np.array([120])], p_event=p_event, intensity=e).sample(
+            32, torch.Generator().manual_seed(0))
+        assert torch.equal(ee, zz[..., 0] * 10)  # e_t travels with its own frame
+    # a still body has (about) zero intensity; a moving one the speed of its joints
+    from core.motion.rep272 import encode_272
+
+    rot = np.tile(np.eye(3, dtype=np.float32), (60, 22, 1, 1))
+    root = np.zeros((60, 3), np.float32)
+    root[:, 1] = pelvis_height(REST_OFFSETS)
+    still = encode_272(rot, root, REST_OFFSETS)
+    assert dance_intensity(still).max() < 1e-4
+    root[:, 0] = np.arange(60) * 0.01  # the whole body glides at 0.3 m/s
+    assert np.allclose(dance_intensity(encode_272(rot, root, REST_OFFSETS))[5:-5], 0.3, atol=1e-3)
+
+
+def test_an_intensity_conditioned_df_trains_fits_its_predictor_and_streams(corpus, tmp_path):
+    import core.train.train as T
+    from core.model.bundle import load_bundle
+    from core.sampling.fifo import StreamingSampler
+
+    out = tmp_path / "int"
+    T.train_vae(corpus, out, preset="tiny", device="cpu", threads=None)
+    rep = T.train_df(corpus, out, "librosa", preset="tiny", device="cpu", music_encoder=FakeMusic(), threads=None,
+                     intensity=True)
+    assert np.isfinite(rep["val_loss"])
+    meta = json.loads((out / "df_librosa.json").read_text())
+    fit = meta["intensity_fit"]
+    assert {"r2", "val_r2", "mean_mps", "std_mps"} <= set(fit) and fit["mean_mps"] > 0
+    b = load_bundle(out)
+    m = b.denoisers["librosa"]
+    assert m.cfg.intensity and float(m.intensity_std) > 0 and float(m.intensity_w.abs().sum()) > 0
+    # it streams like any denoiser: the sampler predicts e_t from the music it is given
+    s = StreamingSampler(m, m.cfg.latent_dim, m.cfg.music_dim, m.cfg.max_tokens, seed=0)
+    g = torch.Generator().manual_seed(0)
+    toks = [t for _ in range(20) for _, t in s.step(torch.randn(1, m.cfg.music_dim, generator=g))]
+    assert len(toks) > 10 and all(torch.isfinite(t).all() for t in toks)
+
+
 def _tiny_df(corpus, out):
     from core.train.train import train_df, train_vae
 

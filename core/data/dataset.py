@@ -4,6 +4,8 @@
 - ``FrameCrops``: random crops of normalized 272-D features (VAE training).
 - ``LatentCrops``: per clip normalized VAE latents + per-frame music features c_t, random
   crops of ``max_tokens`` (diffusion-forcing and AR training).
+- ``dance_intensity(features)``: e_t, the smoothed mean joint speed (m/s) of a clip, the
+  target an intensity-conditioned denoiser is trained on.
 - ``music_features(...)``: c_t for every clip, computed ONCE with the music encoder's
   ``encode_offline`` on the clip audio and cached to ``<cache_dir>/<encoder>-<hash>/<clip>.npy``
   where the hash covers the encoder checkpoint files (a retrained encoder never hits a stale cache).
@@ -71,6 +73,25 @@ def load_corpus(data_dir: str | Path, splits: Sequence[str] | None = ("train",))
     return clips
 
 
+INTENSITY_SIGMA = 8.0  # frames (~0.27 s): smooths out the dip at every beat, keeps phrases
+
+
+def dance_intensity(features: np.ndarray, sigma: float = INTENSITY_SIGMA, fps: int = 30) -> np.ndarray:
+    """Dance intensity e_t (T,), m/s: the mean over joints of the world joint speed of a clip
+    of (T, 272) features, Gaussian-smoothed over ``sigma`` frames (centred: a training target
+    may look ahead; at inference it is predicted from the music)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    from core.motion.rep272 import decode_272
+
+    j = decode_272(np.asarray(features, np.float32))["joints"].astype(np.float64)
+    if len(j) < 2:
+        return np.zeros(len(j), np.float32)
+    s = np.linalg.norm(j[1:] - j[:-1], axis=-1).mean(axis=1) * fps
+    s = np.concatenate([s[:1], s])
+    return gaussian_filter1d(s, sigma, mode="nearest").astype(np.float32)
+
+
 class _Crops:
     """Random fixed-length crops from a list of per-clip (T_i, ...) arrays sharing T per clip."""
 
@@ -107,7 +128,8 @@ class FrameCrops(_Crops):
 
 
 class LatentCrops(_Crops):
-    """Crops ``(z (B, N, Dz), c (B, N, Dc))`` of normalized latents and raw music features.
+    """Crops ``(z (B, N, Dz), c (B, N, Dc))`` of normalized latents and raw music features, and
+    ``e (B, N)`` the dance intensity as a third item when ``intensity`` (per clip (T_i,)) is given.
 
     With ``events`` (per clip, frames where the music stops or restarts) and ``p_event`` > 0,
     that share of the rows is a crop whose newest token lies within ``event_span`` frames after
@@ -116,11 +138,13 @@ class LatentCrops(_Crops):
     enough that the model keeps dancing into silence."""
 
     def __init__(self, latents: list[np.ndarray], music: list[np.ndarray], length: int,
-                 events: list[np.ndarray] | None = None, p_event: float = 0.0, event_span: int = 45):
+                 events: list[np.ndarray] | None = None, p_event: float = 0.0, event_span: int = 45,
+                 intensity: list[np.ndarray] | None = None):
         pairs, evs = [], []
+        self.with_intensity = intensity is not None
         for i, (z, c) in enumerate(zip(latents, music)):
-            T = min(len(z), len(c))
-            pairs.append([z[:T], c[:T]])
+            T = min(len(z), len(c)) if intensity is None else min(len(z), len(c), len(intensity[i]))
+            pairs.append([z[:T], c[:T]] + ([] if intensity is None else [intensity[i][:T]]))
             if T >= length:  # the clips _Crops keeps
                 e = np.zeros(0, np.int64) if events is None else np.asarray(events[i], np.int64)
                 evs.append(e[(e >= 0) & (e < T)])
@@ -128,8 +152,8 @@ class LatentCrops(_Crops):
         self.p_event, self.event_span = float(p_event), int(event_span)
         self.events = [(ci, int(e)) for ci, es in enumerate(evs) for e in es]
 
-    def sample(self, batch, generator=None) -> tuple[torch.Tensor, torch.Tensor]:  # type: ignore[override]
-        z, c = super().sample(batch, generator)
+    def sample(self, batch, generator=None) -> tuple[torch.Tensor, ...]:  # type: ignore[override]
+        out = super().sample(batch, generator)
         if self.p_event > 0 and self.events:
             pick = torch.rand(batch, generator=generator) < self.p_event
             which = torch.randint(len(self.events), (batch,), generator=generator)
@@ -137,9 +161,9 @@ class LatentCrops(_Crops):
             for b in torch.nonzero(pick).flatten().tolist():
                 ci, e = self.events[int(which[b])]
                 start = min(max(e + int(after[b]) - self.length + 1, 0), int(self.n_positions[ci]) - 1)
-                zz, cc = self.arrays[ci]
-                z[b], c[b] = zz[start : start + self.length], cc[start : start + self.length]
-        return z, c
+                for o, a in zip(out, self.arrays[ci]):
+                    o[b] = a[start : start + self.length]
+        return tuple(out)
 
 
 def load_audio(path: Path | None, n_frames: int) -> np.ndarray:

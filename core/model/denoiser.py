@@ -20,6 +20,17 @@ Buffers may be shorter than ``max_tokens`` (start of a stream) but not longer.
 (Li & He 2025, "Back to Basics": x-prediction, loss in velocity space, better for a small
 network on a low-dimensional manifold). ``prediction="v"`` outputs v directly.
 The loss is the squared velocity error on tokens with k_t > 0 only.
+
+``intensity=True``: cond_t also carries the DANCE INTENSITY e_t (m/s, the mean joint speed of
+the motion around frame t, smoothed). Training feeds the ground truth's; inference predicts it
+from the music, causally: a ridge map (fitted on the training corpus, ``fit_intensity``) of
+the standardized features averaged over the token's last ``intensity_pool`` tokens in the
+buffer. Why: free-running, the small model's own slightly calm history pulls it ever calmer
+(exposure bias; ``core.eval.energy``), and nothing in c_t says how much to move. e_t does, and
+it is as informative in training as the history is, so the network learns to follow it:
+from calm history with a high e_t (a dance starting after a pause) it accelerates; from
+dancing history with a near-zero e_t (a mute) it stops. The null condition drops e_t with
+the music (it is a function of the music at inference).
 """
 from __future__ import annotations
 
@@ -45,6 +56,8 @@ class DenoiserConfig:
     prediction: str = "x0"  # "x0" | "v"
     k_min: float = 0.05  # clamp of k in v = (x - x0_hat) / max(k, k_min)
     p_uncond: float = 0.15  # training dropout of the music condition to the null token
+    intensity: bool = False  # condition on the dance intensity e_t (see the module docstring)
+    intensity_pool: int = 8  # tokens of music averaged by the inference-time intensity predictor
     # streaming defaults (the sampler's knobs start here)
     window: int = 10
     l_ctx: int = 8
@@ -110,6 +123,17 @@ class Denoiser(nn.Module):
         # standardization of raw music features (fitted on the training set, saved with the model)
         self.register_buffer("music_mean", torch.zeros(cfg.music_dim))
         self.register_buffer("music_std", torch.ones(cfg.music_dim))
+        if cfg.intensity:
+            # e_t enters like the music, zero-initialized: a fine-tune from a model without it
+            # starts exactly where that model was.
+            self.e_in = nn.Linear(1, d)
+            nn.init.zeros_(self.e_in.weight)
+            nn.init.zeros_(self.e_in.bias)
+            # e_t standardization and the ridge predictor e_hat = w . pooled(c_std) + b
+            self.register_buffer("intensity_mean", torch.zeros(1))
+            self.register_buffer("intensity_std", torch.ones(1))
+            self.register_buffer("intensity_w", torch.zeros(cfg.music_dim))
+            self.register_buffer("intensity_b", torch.zeros(1))
         self.ada = nn.Linear(d, 6 * d)  # cond_t -> shift/scale/gate, shared by all blocks
         nn.init.zeros_(self.ada.weight)
         nn.init.zeros_(self.ada.bias)
@@ -122,11 +146,29 @@ class Denoiser(nn.Module):
             nn.init.zeros_(m.bias)
         self._frozen: dict | None = None  # inference graphs by input shape, after ``warm_up``
 
-    def forward(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None) -> torch.Tensor:
+    def pooled_music(self, c_std: torch.Tensor) -> torch.Tensor:
+        """Causal mean of standardized music features over each token's last ``intensity_pool``
+        tokens, (..., N, Dc) -> same; the oldest tokens repeat the first one (what the clip-level
+        fit does at a clip's start)."""
+        m = int(self.cfg.intensity_pool)
+        pad = torch.cat([c_std[..., :1, :].expand(*c_std.shape[:-2], m, c_std.shape[-1]), c_std], -2)
+        cs = torch.cumsum(pad, -2)
+        return (cs[..., m:, :] - cs[..., :-m, :]) / m
+
+    def predict_intensity(self, c: torch.Tensor) -> torch.Tensor:
+        """Dance intensity (m/s) predicted from raw music features c (B, N, Dc) -> (B, N);
+        causal within the buffer."""
+        pooled = self.pooled_music((c - self.music_mean) / self.music_std)
+        return (pooled @ self.intensity_w + self.intensity_b).clamp(min=0.0)
+
+    def forward(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None,
+                intensity: torch.Tensor | None = None) -> torch.Tensor:
         """Raw network output (x0_hat or v_hat by ``cfg.prediction``), (B, N, Dz).
 
         x (B, N, Dz) noisy latents; k (B, N) noise levels; c (B, N, Dc) raw music features;
         null (B,) or (B, N) bool, True = use the learned null condition instead of c.
+        intensity (B, N) dance intensity in m/s (training: the ground truth's); None = predicted
+        from c. Ignored unless ``cfg.intensity``.
         """
         B, N, _ = x.shape
         if N > self.cfg.max_tokens:
@@ -134,6 +176,9 @@ class Denoiser(nn.Module):
         pos = self.pos[:N].flip(0)  # last token -> pos[0]
         h = self.x_in(x) + pos
         music = self.c_in((c - self.music_mean) / self.music_std)
+        if self.cfg.intensity:
+            e = self.predict_intensity(c) if intensity is None else intensity.to(music.dtype)
+            music = music + self.e_in(((e - self.intensity_mean) / self.intensity_std)[..., None])
         if null is not None:
             null = null.to(torch.bool)
             if null.dim() == 1:
@@ -152,9 +197,10 @@ class Denoiser(nn.Module):
             return out
         return (x - out) / k.clamp(min=self.cfg.k_min)[..., None]
 
-    def velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None) -> torch.Tensor:
+    def velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None,
+                 intensity: torch.Tensor | None = None) -> torch.Tensor:
         """v = dx/dk (B, N, Dz); Euler step x <- x - v * dk. See ``forward`` for arguments."""
-        return self.to_velocity(self(x, k, c, null), x, k)
+        return self.to_velocity(self(x, k, c, null, intensity), x, k)
 
     def fast_velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor) -> torch.Tensor:
         """``velocity`` for inference: the same network traced and frozen by TorchScript once per
@@ -240,12 +286,14 @@ class Denoiser(nn.Module):
         return out if self.cfg.prediction == "x0" else x - k[..., None] * out
 
     def loss(self, x0: torch.Tensor, c: torch.Tensor, k: torch.Tensor, generator: torch.Generator | None = None,
-             null: torch.Tensor | None = None, loss_mask: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
+             null: torch.Tensor | None = None, loss_mask: torch.Tensor | None = None,
+             intensity: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
         """Flow-matching loss in velocity space, masked to tokens with k > 0.
 
         x0 (B, N, Dz) clean (normalized) latents, c (B, N, Dc), k (B, N). ``null`` (B,) bool;
         when None it is drawn with probability ``cfg.p_uncond`` per sample. ``loss_mask``
-        (B, N) bool narrows the loss further (rollout rows: the window only)."""
+        (B, N) bool narrows the loss further (rollout rows: the window only). ``intensity``
+        (B, N): the ground truth's dance intensity (``cfg.intensity``; None = predicted)."""
         B = x0.shape[0]
         eps = torch.randn(x0.shape, generator=generator, device=x0.device, dtype=x0.dtype)
         if null is None:
@@ -253,12 +301,44 @@ class Denoiser(nn.Module):
         kk = k[..., None]
         x = (1 - kk) * x0 + kk * eps
         v_target = eps - x0
-        v_hat = self.velocity(x, k, c, null)
+        v_hat = self.velocity(x, k, c, null, intensity)
         mask = (k > 0) if loss_mask is None else (k > 0) & loss_mask.to(torch.bool)
         mask = mask.to(x0.dtype)
         err = (v_hat - v_target).pow(2).mean(-1)
         loss = (err * mask).sum() / mask.sum().clamp(min=1.0)
         return loss, {"loss": loss.item(), "frac_active": mask.mean().item()}
+
+
+def fit_intensity(model: Denoiser, music: list, intensity: list, ridge: float = 1.0) -> dict[str, float]:
+    """Fit the inference-time intensity predictor of ``model`` (``cfg.intensity``) in place:
+    ridge regression from the causally pooled, standardized music features of whole clips
+    (``music`` (T_i, Dc) raw, as the model standardizes them; fit ``music_mean/std`` first) to
+    their dance intensity (``intensity`` (T_i,) m/s), and the standardization of e_t. Returns
+    the fit's R^2 and the target's mean and std."""
+    import numpy as np
+
+    if not model.cfg.intensity:
+        raise ValueError("fit_intensity: the model is not intensity-conditioned (cfg.intensity=False)")
+    X, y = [], []
+    with torch.no_grad():
+        for c, e in zip(music, intensity):
+            T = min(len(c), len(e))
+            cs = (torch.as_tensor(np.asarray(c[:T]), dtype=torch.float32) - model.music_mean) / model.music_std
+            X.append(model.pooled_music(cs).double().numpy())
+            y.append(np.asarray(e[:T], np.float64))
+    X, y = np.concatenate(X), np.concatenate(y)
+    A = np.c_[X, np.ones(len(X))]
+    reg = ridge * np.eye(A.shape[1])
+    reg[-1, -1] = 0.0  # no penalty on the intercept
+    w = np.linalg.solve(A.T @ A + reg, A.T @ y)
+    pred = np.clip(A @ w, 0.0, None)
+    r2 = float(1.0 - ((pred - y) ** 2).mean() / max(y.var(), 1e-12))
+    with torch.no_grad():
+        model.intensity_w.copy_(torch.from_numpy(w[:-1]).float())
+        model.intensity_b.fill_(float(w[-1]))
+        model.intensity_mean.fill_(float(y.mean()))
+        model.intensity_std.fill_(float(max(y.std(), 1e-3)))
+    return {"r2": r2, "mean_mps": float(y.mean()), "std_mps": float(y.std())}
 
 
 class _Velocity(nn.Module):

@@ -23,10 +23,10 @@ from typing import Any, Callable
 import numpy as np
 import torch
 
-from core.data.dataset import FrameCrops, LatentCrops, encode_latents, load_corpus, music_features
+from core.data.dataset import FrameCrops, LatentCrops, dance_intensity, encode_latents, load_corpus, music_features
 from core.model.ar_baseline import ARBaseline, ARConfig
 from core.model.checkpoint import load_module, read_meta, save_module, save_tensors
-from core.model.denoiser import Denoiser, DenoiserConfig
+from core.model.denoiser import Denoiser, DenoiserConfig, fit_intensity
 from core.model.schedules import ScheduleConfig, sample_hybrid_schedule
 from core.model.vae import MotionVAE, VAEConfig
 from core.motion.normalize import Normalizer
@@ -215,6 +215,25 @@ def _latent_data(data_dir: Path, out_dir: Path, vae_dir: Path, music_dir: Path, 
     return vae, lat(train), (lat(val) if val is not train else None), mus_tr, mus_va, train
 
 
+def _intensities(data_dir: Path, train_clips, with_val: bool):
+    """Ground-truth dance intensity per train clip and (when there is a val split) per val clip."""
+    e_tr = [dance_intensity(c.features) for c in train_clips]
+    e_va = [dance_intensity(c.features) for c in _splits(data_dir)[1]] if with_val else None
+    return e_tr, e_va
+
+
+def _intensity_r2(model: Denoiser, music: list[np.ndarray], intensity: list[np.ndarray]) -> float:
+    """R^2 of the model's music -> intensity predictor on whole clips (held-out ones)."""
+    with torch.no_grad():
+        p, y = [], []
+        for c, e in zip(music, intensity):
+            T = min(len(c), len(e))
+            p.append(model.predict_intensity(torch.from_numpy(np.asarray(c[:T], np.float32))[None])[0].numpy())
+            y.append(np.asarray(e[:T]))
+    p, y = np.concatenate(p), np.concatenate(y)
+    return float(1.0 - ((p - y) ** 2).mean() / max(float(y.var()), 1e-12))
+
+
 def _music_stats(mus: list[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
     m = Normalizer.fit(np.concatenate(mus), eps=1e-2)
     return torch.from_numpy(m.mean), torch.from_numpy(m.std)
@@ -224,12 +243,14 @@ def _music_stats(mus: list[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
 def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=None, preset: str = "default",
              steps: int | None = None, device: str = "auto", seed: int = 0, prediction: str | None = None,
              schedule: str = "hybrid", resume: bool = True, callback=None, music_encoder=None,
-             threads: int | None = 2, budget_scale: float | None = 1.0) -> dict[str, Any]:
+             threads: int | None = 2, budget_scale: float | None = 1.0, intensity: bool | None = None) -> dict[str, Any]:
     """Train the latent diffusion-forcing denoiser on ``encoder`` music features -> df_<encoder>.*
 
     ``vae_dir`` (default ``out_dir``) holds vae.*, feature_norm, latent_norm; ``music_dir``
     (default ``out_dir``) the music encoder checkpoint. ``music_encoder`` (an object with
-    ``encode_offline(audio) -> (T, D)``) overrides core.audio.make_encoder (tests)."""
+    ``encode_offline(audio) -> (T, D)``) overrides core.audio.make_encoder (tests).
+    ``intensity`` (None: the preset's): condition on the dance intensity e_t
+    (``core.model.denoiser``), with its music -> intensity predictor fitted on the train split."""
     if encoder not in ("vqpae", "librosa"):
         raise ValueError(f"--encoder must be vqpae or librosa, got {encoder!r}")
     if schedule not in ("hybrid", "random"):
@@ -243,36 +264,47 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
     vae, lat_tr, lat_va, mus_tr, mus_va, train_clips = _latent_data(data_dir, out_dir, vae_dir, music_dir, encoder, music_encoder, d)
     n_clips = len(train_clips)
     cfg = replace(P.df, latent_dim=vae.cfg.latent_dim, music_dim=int(mus_tr[0].shape[1]), music_encoder=encoder,
-                  prediction=prediction or P.df.prediction)
+                  prediction=prediction or P.df.prediction,
+                  intensity=P.df.intensity if intensity is None else bool(intensity))
     sched = P.schedule if schedule == "hybrid" else replace(P.schedule, p_random=1.0, p_mono=0.0, p_trap=0.0)
-    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, [c.transitions() for c in train_clips], tc.p_event_crop)
-    vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens) if lat_va is not None else crops
     torch.manual_seed(seed)
     model = Denoiser(cfg)
     model.music_mean.copy_(_music_stats(mus_tr)[0])
     model.music_std.copy_(_music_stats(mus_tr)[1])
+    e_tr = e_va = None
+    extra: dict[str, Any] = {}
+    if cfg.intensity:  # ground-truth e_t for training; the inference predictor fitted on the train split
+        e_tr, e_va = _intensities(data_dir, train_clips, lat_va is not None)
+        extra["intensity_fit"] = fit_intensity(model, mus_tr, e_tr)
+        if e_va is not None:
+            extra["intensity_fit"]["val_r2"] = _intensity_r2(model, mus_va, e_va)
+    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, [c.transitions() for c in train_clips], tc.p_event_crop,
+                        intensity=e_tr)
+    vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens, intensity=e_va) if lat_va is not None else crops
     N = cfg.max_tokens
 
     def batch_loss(lm, g):
-        z, c = crops.sample(tc.batch, g)
+        z, c, *e = crops.sample(tc.batch, g)
         n = N
         if tc.p_short_crop > 0 and float(torch.rand((), generator=g)) < tc.p_short_crop:
             n = int(torch.randint(1, N, (), generator=g))  # a stream that has just started
-            z, c = z[:, -n:], c[:, -n:]
+            z, c, e = z[:, -n:], c[:, -n:], [x[:, -n:] for x in e]
         k, _ = sample_hybrid_schedule(tc.batch, n, sched, g)
-        return lm(z.to(dev), c.to(dev), k.to(dev), g)
+        return lm(z.to(dev), c.to(dev), k.to(dev), g, intensity=e[0].to(dev) if e else None)
 
     def vsample(g):
-        z, c = vcrops.sample(tc.batch, g)
-        return z, c, sample_hybrid_schedule(tc.batch, N, sched, g)[0]
+        z, c, *e = vcrops.sample(tc.batch, g)
+        return z, c, sample_hybrid_schedule(tc.batch, N, sched, g)[0], (e[0] if e else None)
 
-    val_fn = _val_fn(vsample, lambda m, b, g: m.loss(b[0].to(dev), b[1].to(dev), b[2].to(dev), g)[0], tc.val_batches)
+    val_fn = _val_fn(vsample, lambda m, b, g: m.loss(b[0].to(dev), b[1].to(dev), b[2].to(dev), g,
+                                                     intensity=None if b[3] is None else b[3].to(dev))[0], tc.val_batches)
     name = f"df_{encoder}"
     ema, report = run(name, model, batch_loss, val_fn, tc, out_dir, dev, d, seed, resume, callback,
-                      meta={"preset": preset, "encoder": encoder, "prediction": cfg.prediction, "schedule": schedule, "clips": n_clips})
+                      meta={"preset": preset, "encoder": encoder, "prediction": cfg.prediction, "schedule": schedule,
+                            "clips": n_clips, **extra})
     if d.main:
         save_module(out_dir / name, ema.cpu(), "denoiser",
-                    extra={"preset": preset, "schedule": dataclasses.asdict(sched), "train_schedule": schedule})
+                    extra={"preset": preset, "schedule": dataclasses.asdict(sched), "train_schedule": schedule, **extra})
     barrier(d)
     return report
 
@@ -326,27 +358,35 @@ def train_rollout(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music
     if not 0 < rc.rows < tc.batch:
         raise ValueError(f"rollout rows must be in [1, batch - 1] = [1, {tc.batch - 1}], got {rc.rows}")
     events = [c.transitions() for c in train_clips]
-    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, events, tc.p_event_crop)
-    vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens) if lat_va is not None else crops
+    # an intensity-conditioned df: corpus rows get the ground truth's e_t, rollout rows (whose
+    # window is a moved corpus window) the music's predicted one
+    e_tr, e_va = _intensities(data_dir, train_clips, lat_va is not None) if cfg.intensity else (None, None)
+    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, events, tc.p_event_crop, intensity=e_tr)
+    vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens, intensity=e_va) if lat_va is not None else crops
     pool = RolloutPool(lat_tr, mus_tr, cfg.max_tokens, cfg.window, rc, events=events, p_event=tc.p_event_crop,
                        schedule=sched)
     N, n_corpus = cfg.max_tokens, tc.batch - rc.rows
     model.train()
 
     def batch_loss(lm, g):
-        z, c = crops.sample(n_corpus, g)
+        z, c, *e = crops.sample(n_corpus, g)
         k, _ = sample_hybrid_schedule(n_corpus, N, sched, g)
         zr, cr, kr, mr = pool.take(model, rc.rows, g)
         mask = torch.cat([torch.ones(n_corpus, N, dtype=torch.bool), mr])
+        e_all = None
+        if e:
+            with torch.no_grad():
+                e_all = torch.cat([e[0], model.predict_intensity(cr)]).to(dev)
         loss, logs = lm(torch.cat([z, zr]).to(dev), torch.cat([c, cr]).to(dev), torch.cat([k, kr]).to(dev), g,
-                        loss_mask=mask.to(dev))
+                        loss_mask=mask.to(dev), intensity=e_all)
         return loss, {**logs, "refills": pool.refills}
 
     def vsample(g):
-        z, c = vcrops.sample(tc.batch, g)
-        return z, c, sample_hybrid_schedule(tc.batch, N, sched, g)[0]
+        z, c, *e = vcrops.sample(tc.batch, g)
+        return z, c, sample_hybrid_schedule(tc.batch, N, sched, g)[0], (e[0] if e else None)
 
-    val_fn = _val_fn(vsample, lambda m, b, g: m.loss(b[0].to(dev), b[1].to(dev), b[2].to(dev), g)[0], tc.val_batches)
+    val_fn = _val_fn(vsample, lambda m, b, g: m.loss(b[0].to(dev), b[1].to(dev), b[2].to(dev), g,
+                                                     intensity=None if b[3] is None else b[3].to(dev))[0], tc.val_batches)
     ema, report = run(f"{name}_rollout", model, batch_loss, val_fn, tc, state_dir.parent, dev, d, seed, resume, callback,
                       meta={"preset": preset, "encoder": encoder, "clips": len(train_clips), "rollout": dataclasses.asdict(rc)})
     if d.main:
