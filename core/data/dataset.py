@@ -82,14 +82,13 @@ def dance_intensity(features: np.ndarray, sigma: float = INTENSITY_SIGMA, fps: i
     may look ahead; at inference it is predicted from the music)."""
     from scipy.ndimage import gaussian_filter1d
 
+    from core.eval.streaming import mean_joint_speed
     from core.motion.rep272 import decode_272
 
-    j = decode_272(np.asarray(features, np.float32))["joints"].astype(np.float64)
+    j = decode_272(np.asarray(features, np.float32))["joints"]
     if len(j) < 2:
         return np.zeros(len(j), np.float32)
-    s = np.linalg.norm(j[1:] - j[:-1], axis=-1).mean(axis=1) * fps
-    s = np.concatenate([s[:1], s])
-    return gaussian_filter1d(s, sigma, mode="nearest").astype(np.float32)
+    return gaussian_filter1d(mean_joint_speed(j, fps), sigma, mode="nearest").astype(np.float32)
 
 
 class _Crops:
@@ -141,7 +140,6 @@ class LatentCrops(_Crops):
                  events: list[np.ndarray] | None = None, p_event: float = 0.0, event_span: int = 45,
                  intensity: list[np.ndarray] | None = None):
         pairs, evs = [], []
-        self.with_intensity = intensity is not None
         for i, (z, c) in enumerate(zip(latents, music)):
             T = min(len(z), len(c)) if intensity is None else min(len(z), len(c), len(intensity[i]))
             pairs.append([z[:T], c[:T]] + ([] if intensity is None else [intensity[i][:T]]))

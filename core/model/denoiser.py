@@ -25,12 +25,11 @@ The loss is the squared velocity error on tokens with k_t > 0 only.
 the motion around frame t, smoothed). Training feeds the ground truth's; inference predicts it
 from the music, causally: a ridge map (fitted on the training corpus, ``fit_intensity``) of
 the standardized features averaged over the token's last ``intensity_pool`` tokens in the
-buffer. Why: free-running, the small model's own slightly calm history pulls it ever calmer
-(exposure bias; ``core.eval.energy``), and nothing in c_t says how much to move. e_t does, and
-it is as informative in training as the history is, so the network learns to follow it:
-from calm history with a high e_t (a dance starting after a pause) it accelerates; from
-dancing history with a near-zero e_t (a mute) it stops. The null condition drops e_t with
-the music (it is a function of the music at inference).
+buffer. Why: free-running, the small model's own slightly calm history pulls it calmer
+(exposure bias; ``core.eval.energy``), and nothing in c_t says how much to move; e_t does.
+Measured (README): the network does follow a held e_t, but the music predicts e_t poorly, so
+with the predicted one the free-running speed does not rise; opt-in, not shipped. The null
+condition drops e_t with the music (it is a function of the music at inference).
 """
 from __future__ import annotations
 

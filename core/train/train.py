@@ -234,6 +234,17 @@ def _intensity_r2(model: Denoiser, music: list[np.ndarray], intensity: list[np.n
     return float(1.0 - ((p - y) ** 2).mean() / max(float(y.var()), 1e-12))
 
 
+def _df_val_fn(vcrops: LatentCrops, sched: ScheduleConfig, N: int, tc: TrainConfig, dev) -> Callable[[torch.nn.Module], float]:
+    """Validation loss of a denoiser on fixed hybrid-schedule batches of ``vcrops`` (with the
+    ground truth's intensity when the crops carry it)."""
+    def vsample(g):
+        z, c, *e = vcrops.sample(tc.batch, g)
+        return z, c, sample_hybrid_schedule(tc.batch, N, sched, g)[0], (e[0] if e else None)
+
+    return _val_fn(vsample, lambda m, b, g: m.loss(b[0].to(dev), b[1].to(dev), b[2].to(dev), g,
+                                                   intensity=None if b[3] is None else b[3].to(dev))[0], tc.val_batches)
+
+
 def _music_stats(mus: list[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
     m = Normalizer.fit(np.concatenate(mus), eps=1e-2)
     return torch.from_numpy(m.mean), torch.from_numpy(m.std)
@@ -292,12 +303,7 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
         k, _ = sample_hybrid_schedule(tc.batch, n, sched, g)
         return lm(z.to(dev), c.to(dev), k.to(dev), g, intensity=e[0].to(dev) if e else None)
 
-    def vsample(g):
-        z, c, *e = vcrops.sample(tc.batch, g)
-        return z, c, sample_hybrid_schedule(tc.batch, N, sched, g)[0], (e[0] if e else None)
-
-    val_fn = _val_fn(vsample, lambda m, b, g: m.loss(b[0].to(dev), b[1].to(dev), b[2].to(dev), g,
-                                                     intensity=None if b[3] is None else b[3].to(dev))[0], tc.val_batches)
+    val_fn = _df_val_fn(vcrops, sched, N, tc, dev)
     name = f"df_{encoder}"
     ema, report = run(name, model, batch_loss, val_fn, tc, out_dir, dev, d, seed, resume, callback,
                       meta={"preset": preset, "encoder": encoder, "prediction": cfg.prediction, "schedule": schedule,
@@ -381,12 +387,7 @@ def train_rollout(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music
                         loss_mask=mask.to(dev), intensity=e_all)
         return loss, {**logs, "refills": pool.refills}
 
-    def vsample(g):
-        z, c, *e = vcrops.sample(tc.batch, g)
-        return z, c, sample_hybrid_schedule(tc.batch, N, sched, g)[0], (e[0] if e else None)
-
-    val_fn = _val_fn(vsample, lambda m, b, g: m.loss(b[0].to(dev), b[1].to(dev), b[2].to(dev), g,
-                                                     intensity=None if b[3] is None else b[3].to(dev))[0], tc.val_batches)
+    val_fn = _df_val_fn(vcrops, sched, N, tc, dev)
     ema, report = run(f"{name}_rollout", model, batch_loss, val_fn, tc, state_dir.parent, dev, d, seed, resume, callback,
                       meta={"preset": preset, "encoder": encoder, "clips": len(train_clips), "rollout": dataclasses.asdict(rc)})
     if d.main:
