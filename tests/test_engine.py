@@ -162,8 +162,6 @@ def test_the_thread_ticks_on_the_audio_clock(bundle):
 def test_a_realtime_engine_thread_gets_what_it_reports_and_ticks_as_before(bundle):
     import os
 
-    from core.engine import thread_priority
-
     clock = MonotonicClock()
     e = Engine(bundle, program=AudioProgram(ArraySource(music(5.0))), clock=clock,
                controls=Controls(encoder="librosa", window=6), realtime=True)
@@ -183,7 +181,6 @@ def test_a_realtime_engine_thread_gets_what_it_reports_and_ticks_as_before(bundl
     assert Engine(bundle, controls=Controls(encoder="librosa", window=6)).realtime is False
     if hasattr(os, "sched_getscheduler"):
         assert os.sched_getscheduler(0) == os.SCHED_OTHER
-    assert callable(thread_priority)
 
 
 def test_generate_writes_a_valid_motion_file(bundle, tmp_path, monkeypatch):

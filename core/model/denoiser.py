@@ -308,36 +308,46 @@ class Denoiser(nn.Module):
         return loss, {"loss": loss.item(), "frac_active": mask.mean().item()}
 
 
-def fit_intensity(model: Denoiser, music: list, intensity: list, ridge: float = 1.0) -> dict[str, float]:
+def fit_intensity(model: Denoiser, music: list, intensity: list, ridge: float = 1.0,
+                  val: tuple[list, list] | None = None) -> dict[str, float]:
     """Fit the inference-time intensity predictor of ``model`` (``cfg.intensity``) in place:
     ridge regression from the causally pooled, standardized music features of whole clips
     (``music`` (T_i, Dc) raw, as the model standardizes them; fit ``music_mean/std`` first) to
     their dance intensity (``intensity`` (T_i,) m/s), and the standardization of e_t. Returns
-    the fit's R^2 and the target's mean and std."""
+    the fit's R^2, the target's mean and std, and with ``val`` ((music, intensity) of held-out
+    clips) the predictor's R^2 there (``val_r2``)."""
     import numpy as np
 
     if not model.cfg.intensity:
         raise ValueError("fit_intensity: the model is not intensity-conditioned (cfg.intensity=False)")
-    X, y = [], []
-    with torch.no_grad():
-        for c, e in zip(music, intensity):
-            T = min(len(c), len(e))
-            cs = (torch.as_tensor(np.asarray(c[:T]), dtype=torch.float32) - model.music_mean) / model.music_std
-            X.append(model.pooled_music(cs).double().numpy())
-            y.append(np.asarray(e[:T], np.float64))
-    X, y = np.concatenate(X), np.concatenate(y)
-    A = np.c_[X, np.ones(len(X))]
+    def design(mus: list, ints: list) -> tuple[np.ndarray, np.ndarray]:
+        X, y = [], []
+        with torch.no_grad():
+            for c, e in zip(mus, ints):
+                T = min(len(c), len(e))
+                cs = (torch.as_tensor(np.asarray(c[:T]), dtype=torch.float32) - model.music_mean) / model.music_std
+                X.append(model.pooled_music(cs).double().numpy())
+                y.append(np.asarray(e[:T], np.float64))
+        X = np.concatenate(X)
+        return np.c_[X, np.ones(len(X))], np.concatenate(y)
+
+    def r2(A: np.ndarray, y: np.ndarray, w: np.ndarray) -> float:
+        pred = np.clip(A @ w, 0.0, None)  # as predict_intensity clamps
+        return float(1.0 - ((pred - y) ** 2).mean() / max(y.var(), 1e-12))
+
+    A, y = design(music, intensity)
     reg = ridge * np.eye(A.shape[1])
     reg[-1, -1] = 0.0  # no penalty on the intercept
     w = np.linalg.solve(A.T @ A + reg, A.T @ y)
-    pred = np.clip(A @ w, 0.0, None)
-    r2 = float(1.0 - ((pred - y) ** 2).mean() / max(y.var(), 1e-12))
     with torch.no_grad():
         model.intensity_w.copy_(torch.from_numpy(w[:-1]).float())
         model.intensity_b.fill_(float(w[-1]))
         model.intensity_mean.fill_(float(y.mean()))
         model.intensity_std.fill_(float(max(y.std(), 1e-3)))
-    return {"r2": r2, "mean_mps": float(y.mean()), "std_mps": float(y.std())}
+    out = {"r2": r2(A, y, w), "mean_mps": float(y.mean()), "std_mps": float(y.std())}
+    if val is not None:
+        out["val_r2"] = r2(*design(*val), w)
+    return out
 
 
 class _Velocity(nn.Module):

@@ -222,18 +222,6 @@ def _intensities(data_dir: Path, train_clips, with_val: bool):
     return e_tr, e_va
 
 
-def _intensity_r2(model: Denoiser, music: list[np.ndarray], intensity: list[np.ndarray]) -> float:
-    """R^2 of the model's music -> intensity predictor on whole clips (held-out ones)."""
-    with torch.no_grad():
-        p, y = [], []
-        for c, e in zip(music, intensity):
-            T = min(len(c), len(e))
-            p.append(model.predict_intensity(torch.from_numpy(np.asarray(c[:T], np.float32))[None])[0].numpy())
-            y.append(np.asarray(e[:T]))
-    p, y = np.concatenate(p), np.concatenate(y)
-    return float(1.0 - ((p - y) ** 2).mean() / max(float(y.var()), 1e-12))
-
-
 def _df_val_fn(vcrops: LatentCrops, sched: ScheduleConfig, N: int, tc: TrainConfig, dev) -> Callable[[torch.nn.Module], float]:
     """Validation loss of a denoiser on fixed hybrid-schedule batches of ``vcrops`` (with the
     ground truth's intensity when the crops carry it)."""
@@ -286,9 +274,7 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
     extra: dict[str, Any] = {}
     if cfg.intensity:  # ground-truth e_t for training; the inference predictor fitted on the train split
         e_tr, e_va = _intensities(data_dir, train_clips, lat_va is not None)
-        extra["intensity_fit"] = fit_intensity(model, mus_tr, e_tr)
-        if e_va is not None:
-            extra["intensity_fit"]["val_r2"] = _intensity_r2(model, mus_va, e_va)
+        extra["intensity_fit"] = fit_intensity(model, mus_tr, e_tr, val=None if e_va is None else (mus_va, e_va))
     crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, [c.transitions() for c in train_clips], tc.p_event_crop,
                         intensity=e_tr)
     vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens, intensity=e_va) if lat_va is not None else crops
