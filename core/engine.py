@@ -114,6 +114,7 @@ class Frame:
     timings: dict[str, float]
     events: tuple = ()
     joints_decoded: np.ndarray | None = None  # (22, 3) from the position channels
+    latent: np.ndarray | None = None  # (Dz,) the emitted token, in the sampler's normalized latent space
 
 
 class Engine:
@@ -344,7 +345,8 @@ class Engine:
             joints = forward_kinematics(rot, root, self.offsets)
         return {"joints": joints.astype(np.float32), "rotations": rot.astype(np.float32),
                 "root": root.astype(np.float32), "offsets": self.offsets.astype(np.float32),
-                "features": feat.astype(np.float32), "joints_decoded": d["joints"].astype(np.float32)}
+                "features": feat.astype(np.float32), "joints_decoded": d["joints"].astype(np.float32),
+                "latent": z.detach().cpu().numpy().astype(np.float32).reshape(-1)}
 
     def _drain_events(self) -> list:
         ev = getattr(self.program, "pop_events", None)

@@ -273,6 +273,10 @@ def test_energy_profile_free_vs_teacher_forced(bundle, corpus):
         assert len(r[k]) == 4 and np.isfinite(r[k]).all() and min(r[k]) >= 0, k
     assert r["gt_mps"] != r["free_mps"] and r["free_mps"] != r["teacher_forced_mps"]
     assert np.isfinite(r["free_late_over_gt"]) and np.isfinite(r["teacher_forced_late_over_gt"])
+    for k in ("free", "teacher_forced"):
+        assert len(r["latent_spread_over_gt"][k]) == 4 and min(r["latent_spread_over_gt"][k]) > 0, k
+    for k in ("gt", "free", "teacher_forced"):
+        assert len(r["latent_roughness"][k]) == 4 and 0 < min(r["latent_roughness"][k]) < 2.5, k
 
     # teacher forcing puts the clip's own latents into every clean buffer slot
     clip = corpus_clips(corpus, "test")[0]
@@ -285,6 +289,19 @@ def test_energy_profile_free_vs_teacher_forced(bundle, corpus):
     first = s.newest - s.x.shape[1] + 1
     clean = torch.nonzero((s.k == 0).all(0)).flatten().tolist()
     assert clean and all(torch.equal(s.x[0, p], z[first + p]) for p in clean if first + p >= 0)
+
+
+def test_latent_spread_and_roughness_tell_a_smooth_stream_from_noise():
+    from core.eval.energy import latent_roughness, latent_spread
+
+    rng = np.random.default_rng(0)
+    noise = rng.standard_normal((3000, 32))
+    assert latent_roughness(noise) == pytest.approx(np.sqrt(3), rel=0.03)  # |d2| / |d1| of white noise
+    t = np.arange(300)[:, None] / 30.0
+    smooth = np.sin(2 * np.pi * 1.0 * t + np.arange(32)[None])  # 1 Hz at 30 frames/s
+    assert latent_roughness(smooth) == pytest.approx(2 * np.sin(np.pi / 30), rel=0.05)
+    assert latent_spread(2.0 * noise) == pytest.approx(2.0, rel=0.03)
+    assert np.isnan(latent_roughness(np.ones((10, 4))))
 
 
 def test_energy_profile_refuses_bad_blocks(bundle, corpus):

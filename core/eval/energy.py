@@ -15,6 +15,14 @@ free-running falls behind, the energy is lost by feeding the model its own histo
 bias), not by the music conditioning or the decoder. Teacher-forced speed also counts any
 disagreement between consecutive emitted tokens (each continues real history, not the one
 before it), so well above the ground truth means jitter, not energy.
+
+The same blocks also describe the emitted latents against the clip's own (``latent_spread``:
+the per-dimension standard deviation over the block, averaged over dimensions, as a share of
+the ground truth latents'; ``latent_roughness``: mean |second difference| over mean |first
+difference| of the latent sequence, about 0.35-0.65 for the corpus's smooth latents and 1.73
+for independent noise per frame). A spread that shrinks block after block is the stream
+collapsing towards the mean latent; a roughness near white noise's is per-token jitter that
+the decoder and the smoothing filter have to hide.
 """
 from __future__ import annotations
 
@@ -40,7 +48,8 @@ def gt_latents(bundle, clip) -> torch.Tensor:
 
 
 def _stream(bundle, audio: np.ndarray, n: int, controls: Controls, latents: torch.Tensor | None,
-            offset: int) -> np.ndarray:
+            offset: int) -> tuple[np.ndarray, np.ndarray]:
+    """(mean joint speed (n,), emitted normalized latents (n, Dz)) of one stream."""
     from core.audio.sources import ArraySource
     from core.eval.protocol import make_engine
     from core.eval.streaming import mean_joint_speed
@@ -53,11 +62,32 @@ def _stream(bundle, audio: np.ndarray, n: int, controls: Controls, latents: torc
             eng.sampler.force_history(latents, offset)
         frames.extend(eng.tick())
     joints = np.stack([f.joints for f in frames[:n]]).astype(np.float64)
-    return mean_joint_speed(joints)
+    return mean_joint_speed(joints), np.stack([f.latent for f in frames[:n]]).astype(np.float64)
 
 
 def _blocks(speed: np.ndarray, w: int) -> list[float]:
     return [float(speed[i:i + w].mean()) for i in range(0, len(speed) - w + 1, w)]
+
+
+def latent_spread(z: np.ndarray) -> float:
+    """Per-dimension standard deviation of a latent sequence (T, Dz) over time, averaged over
+    dimensions."""
+    return float(np.asarray(z, np.float64).std(0).mean())
+
+
+def latent_roughness(z: np.ndarray) -> float:
+    """Mean norm of the second difference over mean norm of the first difference of (T, Dz):
+    ~1.73 (sqrt 3) for independent noise per frame, small for a smooth sequence; NaN for a
+    constant one."""
+    z = np.asarray(z, np.float64)
+    d1 = np.linalg.norm(np.diff(z, axis=0), axis=-1).mean()
+    d2 = np.linalg.norm(np.diff(z, 2, axis=0), axis=-1).mean()
+    return float(d2 / d1) if d1 > 0 else float("nan")
+
+
+def _latent_blocks(z: np.ndarray, w: int) -> tuple[list[float], list[float]]:
+    starts = range(0, len(z) - w + 1, w)
+    return [latent_spread(z[i:i + w]) for i in starts], [latent_roughness(z[i:i + w]) for i in starts]
 
 
 def energy_profile(checkpoint, corpus_dir: str | Path, split: str = "test", seconds: float = 40.0,
@@ -66,7 +96,9 @@ def energy_profile(checkpoint, corpus_dir: str | Path, split: str = "test", seco
     """Mean joint speed per ``block_s`` block over the first ``seconds`` of each test clip's
     music (from ``offset_s``; cut to the clip), free-running and teacher-forced, against the
     ground truth. Returns the mean curves (block b averaged over the clips that reach it),
-    per-clip curves and the late/GT ratios (blocks after the first 10 s)."""
+    per-clip curves, the late/GT ratios (blocks after the first 10 s) and, per block, the
+    emitted latents' spread as a share of the clip's own (``latent_spread_over_gt``) and their
+    roughness next to the clip's (``latent_roughness``)."""
     from core.eval.protocol import check_controls, corpus_clips, load_track, resolve_bundle
     from core.eval.streaming import mean_joint_speed
 
@@ -88,13 +120,24 @@ def energy_profile(checkpoint, corpus_dir: str | Path, split: str = "test", seco
             continue
         audio = tr.audio[off * HOP:(off + n) * HOP]
         gt = _blocks(mean_joint_speed(np.asarray(tr.joints[off:off + n], np.float64)), w)
-        free, forced = [], []
+        gt_spread, gt_rough = _latent_blocks(z[off:off + n].numpy(), w)
+        runs: dict[str, list] = {"free": [], "teacher_forced": []}
         for seed in seeds:
             ctl = dataclasses.replace(controls, seed=int(seed))
-            free.append(_blocks(_stream(bundle, audio, n, ctl, None, off), w))
-            forced.append(_blocks(_stream(bundle, audio, n, ctl, z, off), w))
-        per_clip.append({"clip": c.id, "gt": gt, "free": np.mean(free, 0).tolist(),
-                         "teacher_forced": np.mean(forced, 0).tolist()})
+            for name, lat in (("free", None), ("teacher_forced", z)):
+                sp, zz = _stream(bundle, audio, n, ctl, lat, off)
+                spread, rough = _latent_blocks(zz, w)
+                # spread as a share of the clip's own in the same block (a still block: NaN)
+                share = [a / g if g > 0 else float("nan") for a, g in zip(spread, gt_spread)]
+                runs[name].append((_blocks(sp, w), share, rough))
+        entry = {"clip": c.id, "gt": gt, "gt_latent_roughness": gt_rough}
+        for name, rs in runs.items():
+            entry[name] = np.mean([r[0] for r in rs], 0).tolist()
+            entry[name + "_latent_spread"] = np.mean([r[1] for r in rs], 0).tolist()
+            entry[name + "_latent_roughness"] = np.mean([r[2] for r in rs], 0).tolist()
+        per_clip.append(entry)
+        free = [r[0] for r in runs["free"]]
+        forced = [r[0] for r in runs["teacher_forced"]]
         if verbose:
             print(f"energy: {c.id} gt {np.mean(gt):.3f} free {np.mean(free):.3f} forced {np.mean(forced):.3f} m/s",
                   flush=True)
@@ -102,8 +145,10 @@ def energy_profile(checkpoint, corpus_dir: str | Path, split: str = "test", seco
         raise ValueError(f"no {split} clip is long enough for offset {offset_s} s and blocks of {block_s} s")
     nb = max(len(p["gt"]) for p in per_clip)  # block b: the mean over the clips that reach it
     n_per_block = [sum(len(p["gt"]) > b for p in per_clip) for b in range(nb)]
-    curve = {k: np.array([np.mean([p[k][b] for p in per_clip if len(p[k]) > b]) for b in range(nb)])
-             for k in ("gt", "free", "teacher_forced")}
+    keys = ("gt", "free", "teacher_forced", "free_latent_spread", "teacher_forced_latent_spread",
+            "gt_latent_roughness", "free_latent_roughness", "teacher_forced_latent_roughness")
+    curve = {k: np.array([np.nanmean([p[k][b] for p in per_clip if len(p[k]) > b]) for b in range(nb)])
+             for k in keys}
     late = slice(min(int(np.ceil(10.0 / block_s)), nb - 1), nb)  # after the first 10 s (or the last block)
 
     def ratio(k: str) -> float:
@@ -116,4 +161,7 @@ def energy_profile(checkpoint, corpus_dir: str | Path, split: str = "test", seco
             "gt_mps": curve["gt"].round(4).tolist(), "free_mps": curve["free"].round(4).tolist(),
             "teacher_forced_mps": curve["teacher_forced"].round(4).tolist(),
             "free_late_over_gt": ratio("free"), "teacher_forced_late_over_gt": ratio("teacher_forced"),
+            "latent_spread_over_gt": {k: curve[k + "_latent_spread"].round(3).tolist() for k in ("free", "teacher_forced")},
+            "latent_roughness": {k: curve[k + "_latent_roughness"].round(3).tolist()
+                                 for k in ("gt", "free", "teacher_forced")},
             "per_clip": per_clip, "warnings": warns}
