@@ -182,6 +182,11 @@ def test_responsiveness_returns_keys_and_finite_numbers(bundle, corpus):
     assert len(r["speed_curves"]) == 2 and len(r["speed_curves"][0]) == 210 and np.isfinite(r["speed_curves"]).all()
     t0, t1 = r["trials"]
     assert t0["track_a"] != t0["track_b"] and t0["tempo_ratio"] >= 1.15 and t0["dancing_level_mps"] > 0
+    for t in (t0, t1):
+        assert t["gt_dancing_level_mps"] > 0 and t["muted_speed_mps"] >= 0
+        assert t["dancing_level_over_gt"] == pytest.approx(t["dancing_level_mps"] / t["gt_dancing_level_mps"])
+        assert t["muted_speed_ratio"] == pytest.approx(t["muted_speed_mps"] / t["dancing_level_mps"])
+    assert set(r["stop_s_gt_level"]) >= {"mean", "n_never", "per_trial"}
     assert {t0["track_a"], t1["track_a"]} == {"c2", "c3"}
     assert r["joints"][0].shape == (210, 22, 3) and r["latency_frames"] == 4
     json.dumps({k: v for k, v in r.items() if k != "joints"})  # JSON-ready

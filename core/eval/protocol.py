@@ -425,6 +425,9 @@ def responsiveness(checkpoint, corpus_dir: str | Path, controls: Controls = Cont
 
     - ``stop_s``: after the mute, seconds until mean joint speed stays below 10% of the dancing
       level (median speed over the second half of A's first play) for 0.25 s;
+      ``stop_s_gt_level``: the same against the corpus dancer's level on those frames of A
+      (``gt_dancing_level_mps``; ``dancing_level_over_gt`` says how calm the stream was), and
+      ``muted_speed_mps``, the median speed over the mute's last second;
     - ``restart_s``: after the resume, seconds until it stays above 50% of that level;
     - ``realign_beats`` / ``realign_s``: after the switch, B's beats (its annotated beats
       placed at the switch) that pass before three consecutive motion beats each lie within
@@ -516,7 +519,18 @@ def responsiveness(checkpoint, corpus_dir: str | Path, controls: Controls = Cont
             warns.append(f"trial {k}: the body does not move before the mute (dancing level 0)")
         res["stop_s"] = None if st is None else st / FPS
         res["restart_s"] = None if rs is None else rs / FPS
-        res["muted_speed_ratio"] = float(np.median(speed[max(m, r - FPS):r]) / level) if level > 0 else None
+        muted = float(np.median(speed[max(m, r - FPS):r]))
+        res["muted_speed_ratio"] = muted / level if level > 0 else None
+        res["muted_speed_mps"] = muted
+        # The corpus dancer's level on the same frames of track A: a calm stream has a low level
+        # of its own, and 10 % of it can sit below the idle sway of standing still.
+        gt_speed = mean_joint_speed(np.asarray(TA.joints, np.float64))
+        gt_win = gt_speed[np.arange(off_a + m - max(1, m // 2), off_a + m) % len(gt_speed)]
+        gt_level = float(np.median(gt_win))
+        res["gt_dancing_level_mps"] = gt_level
+        res["dancing_level_over_gt"] = level / gt_level if gt_level > 0 else None
+        st_gt = reaction_time(speed[:r], m, "stop", level=gt_level, thresh=0.1) if gt_level > 0 else None
+        res["stop_s_gt_level"] = None if st_gt is None else st_gt / FPS
         beats_b = _looped_beats(TB, off_b, s, e - s)
         beats_a = _looped_beats(TA, off_a, 0, s)
         ra = beat_realign(joints[:e], beats_b, s)
@@ -544,6 +558,8 @@ def responsiveness(checkpoint, corpus_dir: str | Path, controls: Controls = Cont
         "script": dataclasses.asdict(script), "events_frames": ev, "n_trials": n_trials,
         "controls": dataclasses.asdict(controls), "latency_frames": lat, "latency_s": lat / FPS,
         "stop_s": _stats([t["stop_s"] for t in trials]), "restart_s": _stats([t["restart_s"] for t in trials]),
+        "stop_s_gt_level": _stats([t["stop_s_gt_level"] for t in trials]),
+        "dancing_level_over_gt": _stats([t["dancing_level_over_gt"] for t in trials]),
         "realign_beats": _stats([t["realign_beats"] for t in trials]),
         "realign_s": _stats([t["realign_s"] for t in trials]),
         "realign_beats_antiphase": _stats([t["realign_beats_antiphase"] for t in trials]),

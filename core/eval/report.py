@@ -415,7 +415,8 @@ def comparison_paragraph(rows: Sequence[dict], resp: dict | None, lh: dict | Non
 
 # ----------------------------------------------------------------------------------- README
 def _responsiveness_md(resp: dict) -> str:
-    head = ["trial", "track A (bpm)", "track B (bpm)", "stop after mute (s)", "muted speed, last 1 s (% of dancing)",
+    head = ["trial", "track A (bpm)", "track B (bpm)", "dancing level (% of the corpus dancer's)", "stop after mute (s)",
+            "muted speed, last 1 s (% of dancing)", "muted speed (m/s)",
             "restart after resume (s)", "beats to re-align", "chance (half-beat grid)", "re-align (s)",
             "BAS before switch", "BAS after switch"]
 
@@ -423,7 +424,8 @@ def _responsiveness_md(resp: dict) -> str:
         return _f(None if x is None else 100.0 * x, 0)
 
     body = [[str(t["trial"]), f"{t['track_a']} ({t['bpm_a']:.0f})", f"{t['track_b']} ({t['bpm_b']:.0f})",
-             _f(t["stop_s"]), pct(t.get("muted_speed_ratio")), _f(t["restart_s"]), _f(t["realign_beats"]),
+             pct(t.get("dancing_level_over_gt")), _f(t["stop_s"]), pct(t.get("muted_speed_ratio")),
+             _f(t.get("muted_speed_mps"), 3), _f(t["restart_s"]), _f(t["realign_beats"]),
              _f(t.get("realign_beats_antiphase")), _f(t["realign_s"]),
              _f(t["bas_before"], 3), _f(t["bas_after"], 3)] for t in resp["trials"]]
     empty = {"mean": None, "median": None, "n_never": 0}
@@ -431,10 +433,11 @@ def _responsiveness_md(resp: dict) -> str:
     muted = [t.get("muted_speed_ratio") for t in resp["trials"] if t.get("muted_speed_ratio") is not None]
     for stat in ("mean", "median"):
         m = (np.mean(muted) if stat == "mean" else np.median(muted)) if muted else None
-        body.append([f"**{stat}**", "", "", _f(resp["stop_s"][stat], 2), pct(m), _f(resp["restart_s"][stat], 2),
+        lv = resp.get("dancing_level_over_gt", empty)[stat]
+        body.append([f"**{stat}**", "", "", pct(lv), _f(resp["stop_s"][stat], 2), pct(m), "", _f(resp["restart_s"][stat], 2),
                      _f(resp["realign_beats"][stat], 1), _f(anti[stat], 1), _f(resp["realign_s"][stat], 2),
                      _f(resp["bas_before"][stat], 3), _f(resp["bas_after"][stat], 3)])
-    body.append(["**never**", "", "", str(resp["stop_s"]["n_never"]), "", str(resp["restart_s"]["n_never"]),
+    body.append(["**never**", "", "", "", str(resp["stop_s"]["n_never"]), "", "", str(resp["restart_s"]["n_never"]),
                  str(resp["realign_beats"]["n_never"]), str(anti["n_never"]), str(resp["realign_s"]["n_never"]), "", ""])
     return _table(head, body)
 
