@@ -331,7 +331,8 @@ class Engine:
     def _decode(self, z: torch.Tensor, index: int) -> dict:
         """Emitted latent -> VAE (causal, streaming) -> 272-D -> heading integration -> FK."""
         b = self.bundle
-        zz = z.detach().cpu().numpy().astype(np.float32).reshape(1, -1) * self._latent_std + self._latent_mean
+        zn = z.detach().cpu().numpy().astype(np.float32).reshape(1, -1)
+        zz = zn * self._latent_std + self._latent_mean
         m = self._vae_decoder.step(zz)
         feat = b.normalizer.denormalize(m[0].astype(np.float64))
         smoothed = self.smoother.step(feat)  # always stepped, so switching it on never jumps
@@ -346,7 +347,7 @@ class Engine:
         return {"joints": joints.astype(np.float32), "rotations": rot.astype(np.float32),
                 "root": root.astype(np.float32), "offsets": self.offsets.astype(np.float32),
                 "features": feat.astype(np.float32), "joints_decoded": d["joints"].astype(np.float32),
-                "latent": z.detach().cpu().numpy().astype(np.float32).reshape(-1)}
+                "latent": zn[0].copy()}
 
     def _drain_events(self) -> list:
         ev = getattr(self.program, "pop_events", None)
