@@ -12,7 +12,8 @@
   README.md, results.json and figures (``core.eval.report.run_report``).
 - ``eval energy --data CORPUS [--checkpoint DIR] [--seconds 40] [--offset 0] [--seeds 2] [--max-clips 4] [--json]``:
   dancing energy (mean joint speed) per 5 s of stream on test clips, free-running vs teacher-forced history
-  vs the ground truth (``core.eval.energy.energy_profile``): where a stream's energy goes.
+  vs the ground truth (``core.eval.energy.energy_profile``): where a stream's energy goes; with the emitted
+  latents' spread (share of the clip's own) and roughness per block.
 
 Parser layout: an optional first positional ``action`` in {run, protocol, report}, default ``run``, so
 ``discoforcing eval --pred A --gt B`` and ``discoforcing eval run --pred A --gt B`` are the same.
