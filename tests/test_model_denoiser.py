@@ -190,3 +190,22 @@ def test_fit_intensity_recovers_a_linear_map_of_the_pooled_music():
     assert torch.allclose(m.intensity_w, torch.tensor(w_true, dtype=torch.float32), atol=1e-3)
     assert abs(float(m.intensity_b) - 1.0) < 1e-3
     assert abs(float(m.intensity_mean) - fit["mean_mps"]) < 1e-6
+
+
+def test_ar1_noise_is_unit_variance_with_the_asked_correlation_and_continues_a_sequence():
+    from core.model.denoiser import ar1_noise
+
+    g = torch.Generator().manual_seed(0)
+    e = ar1_noise((4000, 30, 4), 0.9, g)
+    assert e.var().item() == pytest.approx(1.0, abs=0.03)
+    for lag in (1, 3, 8):
+        assert (e[:, lag:] * e[:, :-lag]).mean().item() == pytest.approx(0.9 ** lag, abs=0.03), lag
+    prev = torch.randn(4000, 4, generator=g)
+    nxt = ar1_noise((4000, 2, 4), 0.9, g, prev=prev)  # continues prev across the seam
+    assert (nxt[:, 0] * prev).mean().item() == pytest.approx(0.9, abs=0.03)
+    assert (nxt[:, 1] * prev).mean().item() == pytest.approx(0.81, abs=0.03)
+    assert nxt.var().item() == pytest.approx(1.0, abs=0.03)
+    a, b = torch.Generator().manual_seed(5), torch.Generator().manual_seed(5)
+    assert torch.equal(ar1_noise((2, 3, 4), 0.0, a), torch.randn((2, 3, 4), generator=b))  # rho 0: plain randn
+    with pytest.raises(ValueError, match="noise_rho"):
+        ar1_noise((1, 2, 3), 1.0)

@@ -57,10 +57,41 @@ class DenoiserConfig:
     p_uncond: float = 0.15  # training dropout of the music condition to the null token
     intensity: bool = False  # condition on the dance intensity e_t (see the module docstring)
     intensity_pool: int = 8  # tokens of music averaged by the inference-time intensity predictor
+    # lag-1 correlation of the diffusion noise along the token (time) axis; 0 = i.i.d. (``ar1_noise``)
+    noise_rho: float = 0.0
     # streaming defaults (the sampler's knobs start here)
     window: int = 10
     l_ctx: int = 8
     l_hist: int = 12
+
+
+def ar1_noise(shape: tuple[int, int, int], rho: float, generator: torch.Generator | None = None,
+              device=None, dtype: torch.dtype | None = None, prev: torch.Tensor | None = None) -> torch.Tensor:
+    """Standard normal noise (B, N, D) whose entries are correlated along the token axis as an
+    AR(1) process: corr(eps_i, eps_j) = rho^|i-j|, unit variance per entry.
+
+    Flow matching transports any source distribution, so the source may be a process in time
+    rather than white noise per token: the noise a denoiser fails to explain away then comes
+    out as slow motion instead of frame-to-frame jitter. ``prev`` (B, D), the noise of the token
+    before the first, continues a sequence (the FIFO sampler's appended tokens). For rho = 0 this
+    is exactly ``torch.randn(shape)`` (the same draws from ``generator``)."""
+    eta = torch.randn(shape, generator=generator, device=device, dtype=dtype)
+    if rho == 0.0:
+        return eta
+    if not 0.0 <= rho < 1.0:
+        raise ValueError(f"noise_rho must be in [0, 1), got {rho}")
+    n = shape[1]
+    i = torch.arange(n, device=eta.device, dtype=eta.dtype)
+    lag = i[:, None] - i[None, :]
+    c = torch.full((n,), math.sqrt(1.0 - rho * rho), device=eta.device, dtype=eta.dtype)
+    if prev is None:
+        c[0] = 1.0  # the first token starts the process at its stationary variance
+    # one matmul instead of a loop over tokens: out_i = sum_{j<=i} rho^(i-j) c_j eta_j
+    L = torch.where(lag >= 0, rho ** lag.clamp_min(0), torch.zeros_like(lag)) * c[None, :]
+    out = torch.einsum("ij,bjd->bid", L, eta)
+    if prev is not None:
+        out = out + (rho ** (i + 1))[None, :, None] * prev[:, None, :].to(out.dtype)
+    return out
 
 
 def timestep_embedding(k: torch.Tensor, dim: int, max_period: float = 10000.0) -> torch.Tensor:
@@ -294,7 +325,7 @@ class Denoiser(nn.Module):
         (B, N) bool narrows the loss further (rollout rows: the window only). ``intensity``
         (B, N): the ground truth's dance intensity (``cfg.intensity``; None = predicted)."""
         B = x0.shape[0]
-        eps = torch.randn(x0.shape, generator=generator, device=x0.device, dtype=x0.dtype)
+        eps = ar1_noise(tuple(x0.shape), self.cfg.noise_rho, generator, x0.device, x0.dtype)
         if null is None:
             null = torch.rand(B, generator=generator, device=x0.device) < self.cfg.p_uncond
         kk = k[..., None]

@@ -23,6 +23,7 @@ from typing import Protocol
 
 import torch
 
+from core.model.denoiser import ar1_noise
 from core.model.schedules import mono_schedule, trap_schedule
 from core.sampling.guidance import guided_euler_step
 
@@ -59,6 +60,8 @@ class StreamingSampler:
         self.dz, self.dc, self.max_tokens, self.batch, self.dtype = latent_dim, music_dim, max_tokens, batch, dtype
         self.params = self._check(params)
         self.gen = torch.Generator().manual_seed(int(seed))
+        # the model's noise process along time (DenoiserConfig.noise_rho; 0 = i.i.d. per token)
+        self.rho = float(getattr(getattr(model, "cfg", None), "noise_rho", 0.0))
         self.tau = 0  # tokens emitted so far
         self.nan_resets = 0
         z0 = torch.zeros(batch, latent_dim, dtype=dtype) if init_latent is None else init_latent.to(dtype).expand(batch, latent_dim)
@@ -73,7 +76,8 @@ class StreamingSampler:
         self.k = torch.zeros(batch, n_hist, dtype=dtype)
         levels = torch.arange(1, l, dtype=dtype) / l  # levels after the next append shifts them
         # The window before the first append: l-1 tokens at levels 1/l .. (l-1)/l.
-        eps = self._noise(batch, l - 1)
+        eps = self._noise_seq(batch, l - 1)
+        self._last_eps = eps[:, -1]  # the newest token's noise: the next appended one continues it
         xw = (1 - levels)[None, :, None] * z0[:, None] + levels[None, :, None] * eps
         self.x = torch.cat([self.x, xw], 1)
         self.c = torch.cat([self.c, c0[:, None].repeat(1, l - 1, 1)], 1)
@@ -84,6 +88,12 @@ class StreamingSampler:
     # ------------------------------------------------------------------ helpers
     def _noise(self, *shape: int) -> torch.Tensor:
         return torch.randn(*shape, self.dz, generator=self.gen, dtype=self.dtype)
+
+    def _noise_seq(self, batch: int, n: int, prev: torch.Tensor | None = None) -> torch.Tensor:
+        """(batch, n, Dz) noise along time, as the model was trained with (``ar1_noise``)."""
+        if self.rho == 0.0:
+            return self._noise(batch, n)
+        return ar1_noise((batch, n, self.dz), self.rho, self.gen, dtype=self.dtype, prev=prev)
 
     def _check(self, p: SamplerParams) -> SamplerParams:
         if p.sampler not in ("tg", "cfg"):
@@ -117,7 +127,7 @@ class StreamingSampler:
         tg = p.sampler == "tg"
         # TG re-noises the clean history to the trapezoid levels; CFG needs neither input.
         k_hist = self._trap_levels(N, p) if tg else self.k[0]
-        eps2 = self._noise(B, N) if tg else self.x
+        eps2 = self._noise_seq(B, N) if tg else self.x
         g = torch.tensor(p.guidance, dtype=self.dtype)
         d = torch.tensor(dt, dtype=self.dtype)
         fast = getattr(self.model, "fast_guided_step", None)
@@ -147,7 +157,9 @@ class StreamingSampler:
         p = self.params
         B = self.batch
         c_new = c_new.to(self.dtype).reshape(B, self.dc)
-        self._append(self._noise(B, 1), c_new[:, None], torch.ones(B, 1, dtype=self.dtype))
+        fresh = self._noise_seq(B, 1, prev=self._last_eps if self.rho else None)
+        self._last_eps = fresh[:, 0]
+        self._append(fresh, c_new[:, None], torch.ones(B, 1, dtype=self.dtype))
         dt = 1.0 / (p.window * p.substeps)
         for _ in range(p.substeps):
             self._solver_step(dt)

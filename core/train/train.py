@@ -242,14 +242,17 @@ def _music_stats(mus: list[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
 def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=None, preset: str = "default",
              steps: int | None = None, device: str = "auto", seed: int = 0, prediction: str | None = None,
              schedule: str = "hybrid", resume: bool = True, callback=None, music_encoder=None,
-             threads: int | None = 2, budget_scale: float | None = 1.0, intensity: bool | None = None) -> dict[str, Any]:
+             threads: int | None = 2, budget_scale: float | None = 1.0, intensity: bool | None = None,
+             noise_rho: float | None = None) -> dict[str, Any]:
     """Train the latent diffusion-forcing denoiser on ``encoder`` music features -> df_<encoder>.*
 
     ``vae_dir`` (default ``out_dir``) holds vae.*, feature_norm, latent_norm; ``music_dir``
     (default ``out_dir``) the music encoder checkpoint. ``music_encoder`` (an object with
     ``encode_offline(audio) -> (T, D)``) overrides core.audio.make_encoder (tests).
     ``intensity`` (None: the preset's): condition on the dance intensity e_t
-    (``core.model.denoiser``), with its music -> intensity predictor fitted on the train split."""
+    (``core.model.denoiser``), with its music -> intensity predictor fitted on the train split.
+    ``noise_rho`` (None: the preset's): the diffusion noise's correlation along time
+    (``core.model.denoiser.ar1_noise``)."""
     if encoder not in ("vqpae", "librosa"):
         raise ValueError(f"--encoder must be vqpae or librosa, got {encoder!r}")
     if schedule not in ("hybrid", "random"):
@@ -264,7 +267,10 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
     n_clips = len(train_clips)
     cfg = replace(P.df, latent_dim=vae.cfg.latent_dim, music_dim=int(mus_tr[0].shape[1]), music_encoder=encoder,
                   prediction=prediction or P.df.prediction,
-                  intensity=P.df.intensity if intensity is None else bool(intensity))
+                  intensity=P.df.intensity if intensity is None else bool(intensity),
+                  noise_rho=P.df.noise_rho if noise_rho is None else float(noise_rho))
+    if not 0.0 <= cfg.noise_rho < 1.0:
+        raise ValueError(f"--noise-rho must be in [0, 1), got {cfg.noise_rho}")
     sched = P.schedule if schedule == "hybrid" else replace(P.schedule, p_random=1.0, p_mono=0.0, p_trap=0.0)
     torch.manual_seed(seed)
     model = Denoiser(cfg)

@@ -28,6 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--schedule", default="hybrid", choices=["hybrid", "random"], help="training noise schedules (df)")
     p.add_argument("--intensity", action="store_true",
                    help="df: condition on the dance intensity, predicted from the music at inference (README)")
+    p.add_argument("--noise-rho", type=float, default=None,
+                   help="df: correlation of the diffusion noise between consecutive tokens (default: the preset's, 0)")
     p.add_argument("--budget-scale", type=float, default=1.0,
                    help="scale the default preset's wall-clock budgets (0 = no budget: run every step)")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads per process (default 2)")
@@ -54,7 +56,7 @@ def handler(args: argparse.Namespace) -> int:
     elif args.what == "df":
         rep = T.train_df(args.data, args.out, args.encoder, vae_dir=args.vae, music_dir=args.music, steps=args.steps,
                          prediction=args.prediction, schedule=args.schedule, resume=resume,
-                         intensity=True if args.intensity else None, **common, **budget)
+                         intensity=True if args.intensity else None, noise_rho=args.noise_rho, **common, **budget)
     elif args.what == "rollout":
         rep = T.train_rollout(args.data, args.out, args.encoder, vae_dir=args.vae, music_dir=args.music, steps=args.steps,
                               resume=resume, **common, **budget)
