@@ -217,7 +217,7 @@ class StreamingSampler:
             self.x[b][bad_clean] = last
             noisy = ~clean[b]
             kk = self.k[b][noisy][:, None]
-            eps = self._noise(int(noisy.sum()))
+            eps = self._noise_seq(1, int(noisy.sum()))[0]
             self.x[b][noisy] = (1 - kk) * last + kk * eps
 
     def _relevel(self, new_window: int) -> None:
