@@ -257,6 +257,8 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
         raise ValueError(f"--encoder must be vqpae or librosa, got {encoder!r}")
     if schedule not in ("hybrid", "random"):
         raise ValueError(f"--schedule must be hybrid or random, got {schedule!r}")
+    if noise_rho is not None and not 0.0 <= noise_rho < 1.0:
+        raise ValueError(f"--noise-rho must be in [0, 1), got {noise_rho}")
     P = get_preset(preset)
     tc = _with_steps(P.df_train[encoder], steps, budget_scale)
     dev, d = setup(device, threads)
@@ -269,8 +271,6 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
                   prediction=prediction or P.df.prediction,
                   intensity=P.df.intensity if intensity is None else bool(intensity),
                   noise_rho=P.df.noise_rho if noise_rho is None else float(noise_rho))
-    if not 0.0 <= cfg.noise_rho < 1.0:
-        raise ValueError(f"--noise-rho must be in [0, 1), got {cfg.noise_rho}")
     sched = P.schedule if schedule == "hybrid" else replace(P.schedule, p_random=1.0, p_mono=0.0, p_trap=0.0)
     torch.manual_seed(seed)
     model = Denoiser(cfg)
