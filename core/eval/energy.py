@@ -136,11 +136,9 @@ def energy_profile(checkpoint, corpus_dir: str | Path, split: str = "test", seco
             entry[name + "_latent_spread"] = np.mean([r[1] for r in rs], 0).tolist()
             entry[name + "_latent_roughness"] = np.mean([r[2] for r in rs], 0).tolist()
         per_clip.append(entry)
-        free = [r[0] for r in runs["free"]]
-        forced = [r[0] for r in runs["teacher_forced"]]
         if verbose:
-            print(f"energy: {c.id} gt {np.mean(gt):.3f} free {np.mean(free):.3f} forced {np.mean(forced):.3f} m/s",
-                  flush=True)
+            print(f"energy: {c.id} gt {np.mean(gt):.3f} free {np.mean(entry['free']):.3f} "
+                  f"forced {np.mean(entry['teacher_forced']):.3f} m/s", flush=True)
     if not per_clip:
         raise ValueError(f"no {split} clip is long enough for offset {offset_s} s and blocks of {block_s} s")
     nb = max(len(p["gt"]) for p in per_clip)  # block b: the mean over the clips that reach it

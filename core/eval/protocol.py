@@ -507,7 +507,8 @@ def responsiveness(checkpoint, corpus_dir: str | Path, controls: Controls = Cont
         joints = np.stack([f.joints for f in frames]).astype(np.float64)
         speed = mean_joint_speed(joints)
         m, r, s, e = ev["mute"], ev["resume"], ev["switch"], ev["end"]
-        level = float(np.median(speed[m - max(1, m // 2):m]))
+        lo = m - max(1, m // 2)  # the dancing level: the second half of A's first play
+        level = float(np.median(speed[lo:m]))
         res: dict[str, Any] = {"trial": k, "seed": ctl.seed, "track_a": TA.clip.id, "track_b": TB.clip.id,
                                "bpm_a": float(bpm[a]), "bpm_b": float(bpm[b]), "tempo_ratio": ratio,
                                "offset_a_s": off_a / FPS, "offset_b_s": off_b / FPS, "dancing_level_mps": level}
@@ -525,7 +526,7 @@ def responsiveness(checkpoint, corpus_dir: str | Path, controls: Controls = Cont
         # The corpus dancer's level on the same frames of track A: a calm stream has a low level
         # of its own, and 10 % of it can sit below the idle sway of standing still.
         gt_speed = mean_joint_speed(np.asarray(TA.joints, np.float64))
-        gt_win = gt_speed[np.arange(off_a + m - max(1, m // 2), off_a + m) % len(gt_speed)]
+        gt_win = gt_speed[np.arange(off_a + lo, off_a + m) % len(gt_speed)]
         gt_level = float(np.median(gt_win))
         res["gt_dancing_level_mps"] = gt_level
         res["dancing_level_over_gt"] = level / gt_level if gt_level > 0 else None
