@@ -2,7 +2,10 @@
 
 Each tick (one per 30 Hz music frame): read the hop of audio that ends at the playhead,
 encode it causally, take one sampler step, decode the emitted latent, run FK, publish a
-``Frame``. Live controls are an immutable ``Controls`` snapshot swapped atomically and read
+``Frame``. With motion-primitive tokens (``DenoiserConfig.frames_per_token`` R > 1,
+``core.model.primitives``) the sampler steps on every R-th tick, with the music of the last R
+frames, and the R frame latents of each emitted token are decoded one per tick, so frames
+still come out at 30 Hz. Live controls are an immutable ``Controls`` snapshot swapped atomically and read
 once per tick; no lock is held while the model runs. Offline runs (tests, ``generate``,
 ``eval``, ``bench``) drive the same ``tick()`` from a virtual clock as fast as the CPU
 allows, so the real-time path and the tested path are one code path.
@@ -14,6 +17,7 @@ import os
 import threading
 import time
 import traceback
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -22,6 +26,7 @@ import numpy as np
 import torch
 
 from core.audio import HOP, SR
+from core.model.primitives import tile_token
 from core.model.vae import NumpyStreamingDecoder
 from core.motion.fk import forward_kinematics
 from core.motion.ik import ground_pose
@@ -114,7 +119,7 @@ class Frame:
     timings: dict[str, float]
     events: tuple = ()
     joints_decoded: np.ndarray | None = None  # (22, 3) from the position channels
-    latent: np.ndarray | None = None  # (Dz,) the emitted token, in the sampler's normalized latent space
+    latent: np.ndarray | None = None  # (Dz,) this frame's latent (its part of the emitted token), normalized
 
 
 class Engine:
@@ -144,6 +149,10 @@ class Engine:
         self.control_ranges = dict(CONTROL_RANGES, encoder=avail)
         den0 = bundle.denoisers[avail[0]]
         self.max_tokens = int(den0.cfg.max_tokens)
+        # frames per diffusion token (core.model.primitives); load_bundle checks all models agree
+        self.frames_per_token = int(getattr(den0.cfg, "frames_per_token", 1))
+        self._music_group: list[np.ndarray] = []  # this token's music frames so far
+        self._pending: deque = deque()  # (frame index, normalized frame latent) not yet decoded
         self.control_ranges["window"] = (2, min(20, self.max_tokens - 4))
         # Without explicit controls, start from the streaming defaults the model was trained for.
         c = controls or Controls(encoder=avail[0], window=int(getattr(den0.cfg, "window", 10)),
@@ -192,7 +201,7 @@ class Engine:
         with torch.no_grad():
             mu, _ = b.vae.encode(m)
         z = (mu[0, -4:].mean(0) - torch.as_tensor(b.latent_mean)) / torch.as_tensor(b.latent_std)
-        return z.float()
+        return tile_token(z.float(), self.frames_per_token)
 
     def _build_stream(self, ctl: Controls) -> None:
         """(Re)create the music stream and sampler; body continuity is kept by the caller."""
@@ -200,7 +209,7 @@ class Engine:
         den = b.denoisers[ctl.encoder]
         enc = self._encoder(ctl.encoder)
         self.enc_stream = enc.stream()
-        silence = enc.encode_offline(np.zeros(HOP * 8, dtype=np.float32))[-1]
+        silence = np.tile(enc.encode_offline(np.zeros(HOP * 8, dtype=np.float32))[-1], self.frames_per_token)
         for d in b.denoisers.values():  # trace the steady-state graphs now, not on a live tick
             if not d.training:
                 d.warm_up(2)  # both guidance branches of one stream
@@ -217,6 +226,7 @@ class Engine:
         self._latent_mean = np.asarray(b.latent_mean, dtype=np.float32).reshape(-1)
         self.decoder = StreamingDecoder272()
         self.smoother.reset()
+        self._music_group, self._pending = [], deque()
         self._applied = ctl
 
     @staticmethod
@@ -243,7 +253,10 @@ class Engine:
 
     @property
     def latency_frames(self) -> int:
-        return self.sampler.latency_frames
+        """Frames between a frame's music and the tick that shows it: the sampler's window in
+        tokens times the frames per token (each frame of a token is shown R ticks after the one
+        before, the token's last frame R - 1 ticks after its music ends)."""
+        return self.sampler.latency_frames * self.frames_per_token
 
     @property
     def latency_s(self) -> float:
@@ -268,15 +281,19 @@ class Engine:
         through the new encoder so every token in the buffer gets its new feature."""
         enc = self._encoder(kind)
         stream = enc.stream()
-        n = self.sampler.x.shape[1]
-        start = max(0, self.tau - n - 64)
+        n, R = self.sampler.x.shape[1], self.frames_per_token
+        start = max(0, self.tau - n * R - 64)
         feats = []
         for t in range(start, self.tau):
             feats.append(np.asarray(stream.step(self.program.read(t * HOP, HOP)), dtype=np.float32))
         den = self.bundle.denoisers[kind]
         c = torch.zeros(1, n, int(den.cfg.music_dim))
-        if feats:
-            f = torch.from_numpy(np.stack(feats[-n:]))
+        partial = self.tau % R  # frames of the token being gathered
+        self._music_group = feats[len(feats) - partial:] if partial else []
+        full = feats[:len(feats) - partial]
+        full = full[len(full) - (len(full) // R) * R:]  # whole tokens, ending where the group starts
+        if full:
+            f = torch.from_numpy(np.stack(full).reshape(len(full) // R, -1)[-n:])
             c[0, n - len(f):] = f
         self.enc_stream = stream
         self.sampler.model = den
@@ -305,12 +322,22 @@ class Engine:
             c = np.zeros(self.sampler.dc, dtype=np.float32)
             readout = {}
         t1 = time.perf_counter()
-        resets = self.sampler.nan_resets
-        emitted = self.sampler.step(torch.from_numpy(c)[None])
-        if self.sampler.nan_resets != resets:
-            self._error("sampler: non-finite values; window rebuilt from history", log_only=True)
+        R = self.frames_per_token
+        self._music_group.append(c)
+        if len(self._music_group) == R:  # a whole token's music: one sampler step
+            cg = np.concatenate(self._music_group) if R > 1 else c
+            self._music_group = []
+            resets = self.sampler.nan_resets
+            for j, z in self.sampler.step(torch.from_numpy(cg)[None]):
+                zf = z.detach().cpu().numpy().astype(np.float32).reshape(R, -1)
+                self._pending.extend((j * R + i, zf[i]) for i in range(R))
+            if self.sampler.nan_resets != resets:
+                self._error("sampler: non-finite values; window rebuilt from history", log_only=True)
         t2 = time.perf_counter()
-        decoded = [(index, self._decode(z, index)) for index, z in emitted]
+        # one frame per tick in steady state; more after a burst (a shorter window), so that no
+        # more than R - 1 frames wait
+        n_out = min(len(self._pending), max(1, len(self._pending) - (R - 1)))
+        decoded = [(index, self._decode(z, index)) for index, z in (self._pending.popleft() for _ in range(n_out))]
         t3 = time.perf_counter()
         self.tau += 1
         events = tuple(self._drain_events())
@@ -328,10 +355,11 @@ class Engine:
             self._publish(f)
         return frames
 
-    def _decode(self, z: torch.Tensor, index: int) -> dict:
-        """Emitted latent -> VAE (causal, streaming) -> 272-D -> heading integration -> FK."""
+    def _decode(self, z: np.ndarray, index: int) -> dict:
+        """One frame's normalized latent -> VAE (causal, streaming) -> 272-D -> heading
+        integration -> FK."""
         b = self.bundle
-        zn = z.detach().cpu().numpy().astype(np.float32).reshape(1, -1)
+        zn = np.asarray(z, dtype=np.float32).reshape(1, -1)
         zz = zn * self._latent_std + self._latent_mean
         m = self._vae_decoder.step(zz)
         feat = b.normalizer.denormalize(m[0].astype(np.float64))

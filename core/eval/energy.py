@@ -35,6 +35,7 @@ import torch
 
 from core.audio import HOP
 from core.engine import FPS, Controls
+from core.model.primitives import stack_frames
 
 
 def gt_latents(bundle, clip) -> torch.Tensor:
@@ -56,6 +57,8 @@ def _stream(bundle, audio: np.ndarray, n: int, controls: Controls, latents: torc
 
     eng = make_engine(bundle, controls)
     eng.program.set_source(ArraySource(audio, name="clip"))
+    if latents is not None and eng.frames_per_token > 1:  # the clip's frames as the sampler's tokens
+        latents, offset = stack_frames(latents[offset:], eng.frames_per_token), 0
     frames = []
     while len(frames) < n:
         if latents is not None:

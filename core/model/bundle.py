@@ -77,8 +77,14 @@ def load_bundle(checkpoint_dir: str | Path | None = None, device: str | torch.de
         stem = d / f"df_{enc}"
         if stem.with_suffix(".json").exists():
             den = load_module(stem, kind="denoiser", map_location=device)
-            if den.cfg.latent_dim != vae.cfg.latent_dim:
-                raise CheckpointError(f"{stem}.json: latent_dim {den.cfg.latent_dim} != VAE latent_dim {vae.cfg.latent_dim}")
+            R = int(den.cfg.frames_per_token)
+            if R < 1 or den.cfg.latent_dim != R * vae.cfg.latent_dim:
+                raise CheckpointError(f"{stem}.json: latent_dim {den.cfg.latent_dim} != {R} frames per token x VAE "
+                                      f"latent_dim {vae.cfg.latent_dim}")
+            other = next(iter(denoisers.values()), None)
+            if other is not None and int(other.cfg.frames_per_token) != R:
+                raise CheckpointError(f"{stem}.json: {R} frames per token, but df_{next(iter(denoisers))} has "
+                                      f"{other.cfg.frames_per_token} (the engine switches encoders mid-stream)")
             denoisers[enc] = den
             config[stem.name] = json.loads(stem.with_suffix(".json").read_text())
     ar = None

@@ -59,6 +59,9 @@ class DenoiserConfig:
     intensity_pool: int = 8  # tokens of music averaged by the inference-time intensity predictor
     # lag-1 correlation of the diffusion noise along the token (time) axis; 0 = i.i.d. (``ar1_noise``)
     noise_rho: float = 0.0
+    # frames per token (core.model.primitives): latent_dim and music_dim are then R x the VAE's
+    # latent and the music encoder's per-frame sizes; 1 = one token per frame (the paper's)
+    frames_per_token: int = 1
     # streaming defaults (the sampler's knobs start here)
     window: int = 10
     l_ctx: int = 8

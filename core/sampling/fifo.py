@@ -36,7 +36,7 @@ class VelocityModel(Protocol):
 class SamplerParams:
     """Live sampler settings (a snapshot; the engine swaps it between ticks)."""
 
-    window: int = 10  # l: tokens being denoised; also the latency in frames
+    window: int = 10  # l: tokens being denoised; also the latency in tokens (frames x frames_per_token)
     guidance: float = 1.0  # w
     l_ctx: int = 8  # clean context before the window (trapezoid schedule)
     l_hist: int = 8  # ramp length of the noisier distant history
@@ -106,7 +106,8 @@ class StreamingSampler:
 
     @property
     def latency_frames(self) -> int:
-        """Frames between the newest audio a token hears and the tick that emits it."""
+        """Steps between the newest music a token hears and the step that emits it (frames at
+        one token per frame; the engine multiplies by its frames per token)."""
         return self.params.window
 
     def set_params(self, params: SamplerParams) -> None:

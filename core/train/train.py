@@ -27,6 +27,7 @@ from core.data.dataset import FrameCrops, LatentCrops, dance_intensity, encode_l
 from core.model.ar_baseline import ARBaseline, ARConfig
 from core.model.checkpoint import load_module, read_meta, save_module, save_tensors
 from core.model.denoiser import Denoiser, DenoiserConfig, fit_intensity
+from core.model.primitives import stack_clips
 from core.model.schedules import ScheduleConfig, sample_hybrid_schedule
 from core.model.vae import MotionVAE, VAEConfig
 from core.motion.normalize import Normalizer
@@ -91,6 +92,12 @@ PRESETS: dict[str, Preset] = {
         rollout=RolloutConfig(),
     ),
 }
+# Motion-primitive tokens (core.model.primitives): the default recipe with one diffusion token per
+# 4 frames, so the 28-token buffer holds 3.7 s; window 6 by default (latency 6 x 4 = 24 frames),
+# trained on windows of 4-10 tokens. Its streaming defaults are the ones the evaluation runs.
+PRESETS["primitive4"] = replace(
+    PRESETS["default"], df=replace(PRESETS["default"].df, frames_per_token=4, window=6, l_ctx=8, l_hist=8),
+    schedule=replace(PRESETS["default"].schedule, window=(4, 10)))
 
 
 def get_preset(name: str) -> Preset:
@@ -243,7 +250,7 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
              steps: int | None = None, device: str = "auto", seed: int = 0, prediction: str | None = None,
              schedule: str = "hybrid", resume: bool = True, callback=None, music_encoder=None,
              threads: int | None = 2, budget_scale: float | None = 1.0, intensity: bool | None = None,
-             noise_rho: float | None = None) -> dict[str, Any]:
+             noise_rho: float | None = None, frames_per_token: int | None = None) -> dict[str, Any]:
     """Train the latent diffusion-forcing denoiser on ``encoder`` music features -> df_<encoder>.*
 
     ``vae_dir`` (default ``out_dir``) holds vae.*, feature_norm, latent_norm; ``music_dir``
@@ -252,7 +259,8 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
     ``intensity`` (None: the preset's): condition on the dance intensity e_t
     (``core.model.denoiser``), with its music -> intensity predictor fitted on the train split.
     ``noise_rho`` (None: the preset's): the diffusion noise's correlation along time
-    (``core.model.denoiser.ar1_noise``)."""
+    (``core.model.denoiser.ar1_noise``). ``frames_per_token`` (None: the preset's): frames per
+    diffusion token (``core.model.primitives``)."""
     if encoder not in ("vqpae", "librosa"):
         raise ValueError(f"--encoder must be vqpae or librosa, got {encoder!r}")
     if schedule not in ("hybrid", "random"):
@@ -267,7 +275,17 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
     music_dir = Path(music_dir) if music_dir is not None else out_dir
     vae, lat_tr, lat_va, mus_tr, mus_va, train_clips = _latent_data(data_dir, out_dir, vae_dir, music_dir, encoder, music_encoder, d)
     n_clips = len(train_clips)
-    cfg = replace(P.df, latent_dim=vae.cfg.latent_dim, music_dim=int(mus_tr[0].shape[1]), music_encoder=encoder,
+    R = int(P.df.frames_per_token if frames_per_token is None else frames_per_token)
+    if R < 1:
+        raise ValueError(f"frames_per_token must be >= 1, got {R}")
+    events = [c.transitions() for c in train_clips]
+    if R > 1:  # motion-primitive tokens (core.model.primitives): every clip once per grid phase
+        if (P.df.intensity if intensity is None else bool(intensity)):
+            raise ValueError("intensity conditioning works with one token per frame only (frames_per_token = 1)")
+        lat_tr, mus_tr, events = stack_clips(lat_tr, mus_tr, R, events)
+        if lat_va is not None:
+            lat_va, mus_va, _ = stack_clips(lat_va, mus_va, R, all_phases=False)
+    cfg = replace(P.df, frames_per_token=R, latent_dim=R * vae.cfg.latent_dim, music_dim=int(mus_tr[0].shape[1]), music_encoder=encoder,
                   prediction=prediction or P.df.prediction,
                   intensity=P.df.intensity if intensity is None else bool(intensity),
                   noise_rho=P.df.noise_rho if noise_rho is None else float(noise_rho))
@@ -281,7 +299,7 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
     if cfg.intensity:  # ground-truth e_t for training; the inference predictor fitted on the train split
         e_tr, e_va = _intensities(data_dir, train_clips, lat_va is not None)
         extra["intensity_fit"] = fit_intensity(model, mus_tr, e_tr, val=None if e_va is None else (mus_va, e_va))
-    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, [c.transitions() for c in train_clips], tc.p_event_crop,
+    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, events, tc.p_event_crop, event_span=max(1, 45 // R),
                         intensity=e_tr)
     vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens, intensity=e_va) if lat_va is not None else crops
     N = cfg.max_tokens
@@ -351,6 +369,9 @@ def train_rollout(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music
     vae, lat_tr, lat_va, mus_tr, mus_va, train_clips = _latent_data(data_dir, out_dir, vae_dir, music_dir, encoder, music_encoder, d)
     model = load_module(base, kind="denoiser")
     cfg, meta = model.cfg, read_meta(base)
+    if int(cfg.frames_per_token) != 1:
+        raise ValueError(f"{stem}.json: the rollout fine-tune works with one token per frame only "
+                         f"(this model has {cfg.frames_per_token} frames per token)")
     sched = ScheduleConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in meta.get("schedule", {}).items()})
     rc = P.rollout
     if not 0 < rc.rows < tc.batch:

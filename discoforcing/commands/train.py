@@ -17,7 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("what", choices=["vae", "music", "df", "rollout", "ar", "all"])
     p.add_argument("--data", required=True, help="corpus directory (index.json)")
     p.add_argument("--out", required=True, help="checkpoint directory to write (and resume from)")
-    p.add_argument("--preset", default="default", choices=["tiny", "default"])
+    p.add_argument("--preset", default="default", choices=["tiny", "default", "primitive4"],
+                   help="training recipe; primitive4: the default with one diffusion token per 4 frames")
     p.add_argument("--steps", type=int, default=None, help="override the preset's step count")
     p.add_argument("--device", default="auto", help="auto|cpu|cuda")
     p.add_argument("--seed", type=int, default=0)
