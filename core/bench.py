@@ -37,16 +37,19 @@ def bench_engine(seconds: float = 60.0, checkpoint=None, controls: Controls | No
 
     if threads:
         torch.set_num_threads(threads)
-    controls = controls or Controls()
     total_s = max(seconds, long_minutes * 60.0)
     audio = _bench_music(total_s)
+    # no controls: the checkpoint's own streaming defaults (what the studio starts with)
     engine = Engine.from_checkpoint(checkpoint, clock=VirtualClock(), controls=controls)
     engine.program.set_source(ArraySource(audio, name="bench"))
     n = int(total_s * FPS)
     warm = min(60, n // 10)
-    tick, music, samp, dec = [], [], [], []
+    tick, music, samp, dec, step_ms = [], [], [], [], []
     for i in range(n + warm):
+        before = engine.sampler.tau
         fs = engine.tick()
+        if i >= warm and fs and engine.sampler.tau != before:  # a tick that ran the sampler
+            step_ms.append(fs[-1].timings["sampler_ms"])
         if i >= warm and fs:
             f = fs[-1]
             tick.append(f.tick_ms)
@@ -54,11 +57,15 @@ def bench_engine(seconds: float = 60.0, checkpoint=None, controls: Controls | No
             samp.append(f.timings["sampler_ms"])
             dec.append(f.timings["decode_ms"])
     first = tick[: int(seconds * FPS)]
+    R = engine.frames_per_token
     out: dict = {
         **_pcts(first, "tick_ms"),
         "rtf": float(np.median(first)) / (1000.0 / FPS),
-        "nfe_per_tick": 2 * engine.controls.steps,  # both guidance branches, batched in one forward
-        "forward_passes_per_tick": engine.controls.steps,
+        # both guidance branches, batched in one forward; one sampler step per R ticks
+        "nfe_per_tick": 2 * engine.controls.steps / R,
+        "forward_passes_per_tick": engine.controls.steps / R,
+        "frames_per_token": R,
+        "sampler_step_ms_p50": float(np.median(step_ms)) if step_ms else float("nan"),
         "music_ms_p50": float(np.median(music[: len(first)])),
         "sampler_ms_p50": float(np.median(samp[: len(first)])),
         "decode_ms_p50": float(np.median(dec[: len(first)])),

@@ -122,6 +122,20 @@ class Frame:
     latent: np.ndarray | None = None  # (Dz,) this frame's latent (its part of the emitted token), normalized
 
 
+def default_controls(bundle, **changes: Any) -> Controls:
+    """The checkpoint's own streaming defaults (its first encoder, VQ-PAE where present; the
+    window, l_ctx and l_hist in its ``df_<encoder>.json``), with ``changes`` on top: what the
+    studio starts with, and what ``generate``, ``bench`` and ``eval`` use unless told otherwise."""
+    avail = [k for k in ("vqpae", "librosa") if k in bundle.denoisers]
+    if not avail:
+        raise ValueError("the checkpoint has no diffusion model (df_vqpae / df_librosa)")
+    enc = changes.get("encoder", avail[0])
+    cfg = bundle.denoisers[enc if enc in bundle.denoisers else avail[0]].cfg
+    base = Controls(encoder=avail[0], window=int(getattr(cfg, "window", 10)), l_ctx=int(getattr(cfg, "l_ctx", 8)),
+                    l_hist=int(getattr(cfg, "l_hist", 8)))
+    return dataclasses.replace(base, **changes)
+
+
 class Engine:
     """Streaming dance generator driven by an audio clock."""
 
@@ -155,8 +169,7 @@ class Engine:
         self._pending: deque = deque()  # (frame index, normalized frame latent) not yet decoded
         self.control_ranges["window"] = (2, min(20, self.max_tokens - 4))
         # Without explicit controls, start from the streaming defaults the model was trained for.
-        c = controls or Controls(encoder=avail[0], window=int(getattr(den0.cfg, "window", 10)),
-                                 l_ctx=int(getattr(den0.cfg, "l_ctx", 8)), l_hist=int(getattr(den0.cfg, "l_hist", 8)))
+        c = controls or default_controls(bundle)
         self._controls, _ = clamp_controls(Controls(encoder=avail[0]), dataclasses.asdict(c), self.control_ranges)
         self._applied: Controls | None = None
         self._subscribers: list[Callable[[Frame], None]] = []

@@ -208,3 +208,21 @@ def test_generate_refuses_bad_arguments():
         schedule_events(1, [2.0], [])
     with pytest.raises(ValueError, match="mute"):
         schedule_events(1, [], [(3.0, 2.0)])
+
+
+def test_default_controls_are_the_checkpoints_streaming_defaults(bundle):
+    import copy
+    import dataclasses
+
+    from core.engine import default_controls
+
+    den = copy.copy(bundle.denoisers["vqpae"])
+    den.cfg = dataclasses.replace(den.cfg, window=5, l_ctx=3, l_hist=2)
+    b = dataclasses.replace(bundle, denoisers={"librosa": bundle.denoisers["librosa"], "vqpae": den})
+    c = default_controls(b)
+    assert (c.encoder, c.window, c.l_ctx, c.l_hist) == ("vqpae", 5, 3, 2)  # VQ-PAE first where present
+    c = default_controls(b, window=7, guidance=2.0)
+    assert (c.window, c.l_ctx, c.guidance) == (7, 3, 2.0)
+    c = default_controls(b, encoder="librosa")
+    assert (c.encoder, c.window) == ("librosa", bundle.denoisers["librosa"].cfg.window)
+    assert Engine(b, clock=VirtualClock()).controls == default_controls(b)  # what the studio starts with

@@ -65,7 +65,7 @@ class DenoiserConfig:
     # streaming defaults (the sampler's knobs start here)
     window: int = 10
     l_ctx: int = 8
-    l_hist: int = 12
+    l_hist: int = 8
 
 
 def ar1_noise(shape: tuple[int, int, int], rho: float, generator: torch.Generator | None = None,

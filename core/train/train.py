@@ -94,9 +94,9 @@ PRESETS: dict[str, Preset] = {
 }
 # Motion-primitive tokens (core.model.primitives): the default recipe with one diffusion token per
 # 4 frames, so the 28-token buffer holds 3.7 s; window 6 by default (latency 6 x 4 = 24 frames),
-# trained on windows of 4-10 tokens. Its streaming defaults are the ones the evaluation runs.
+# trained on windows of 4-10 tokens. Measured against the default (README): calmer, worse BAS; not shipped.
 PRESETS["primitive4"] = replace(
-    PRESETS["default"], df=replace(PRESETS["default"].df, frames_per_token=4, window=6, l_ctx=8, l_hist=8),
+    PRESETS["default"], df=replace(PRESETS["default"].df, frames_per_token=4, window=6),
     schedule=replace(PRESETS["default"].schedule, window=(4, 10)))
 
 

@@ -73,10 +73,12 @@ def register(subparsers) -> None:
 
 
 def _controls(args):
-    from core.engine import Controls
+    """The checkpoint's streaming defaults (what the studio starts with) with the flags on top."""
+    from core.engine import default_controls
+    from core.eval.protocol import resolve_bundle
 
     changes = {k: getattr(args, k) for k in ("sampler", "encoder", "window", "guidance") if getattr(args, k) is not None}
-    return Controls(**changes)
+    return default_controls(resolve_bundle(args.checkpoint), **changes)
 
 
 def _need(args, names, action):

@@ -36,15 +36,17 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from core.engine import Controls, clamp_controls
+    from core.engine import clamp_controls, default_controls
     from core.generate import generate_to_file
+    from core.model.bundle import load_bundle
 
     changes = {"seed": args.seed, "sampler": args.sampler, "encoder": args.encoder}
     for name, key in (("guidance", "guidance"), ("window", "window"), ("ctx", "l_ctx"), ("hist", "l_hist"), ("steps", "steps")):
         v = getattr(args, name)
         if v is not None:
             changes[key] = v
-    controls, warnings = clamp_controls(Controls(), changes)
+    # the checkpoint's streaming defaults (what the studio starts with) with the flags on top
+    controls, warnings = clamp_controls(default_controls(load_bundle(args.checkpoint)), changes)
     for w in warnings:
         print(f"warning: {w}")
     result = generate_to_file(args.music, args.out, args.seconds, args.switch_at, args.mute, controls,
