@@ -338,7 +338,7 @@ class Engine:
         R = self.frames_per_token
         self._music_group.append(c)
         if len(self._music_group) == R:  # a whole token's music: one sampler step
-            cg = np.concatenate(self._music_group) if R > 1 else c
+            cg = np.concatenate(self._music_group)
             self._music_group = []
             resets = self.sampler.nan_resets
             for j, z in self.sampler.step(torch.from_numpy(cg)[None]):

@@ -10,12 +10,11 @@ from core.audio.clock import VirtualClock
 from core.audio.program import AudioProgram
 from core.audio.sources import ArraySource
 from core.engine import Controls, Engine
-from core.model.bundle import Bundle
 from core.model.denoiser import Denoiser, DenoiserConfig
 from core.model.primitives import stack_clips, stack_frames, tile_token, unstack_token
 from core.model.vae import MotionVAE, VAEConfig
 from core.motion.normalize import Normalizer
-from tests.test_engine import _perturb, music
+from tests.test_engine import music, small_bundle
 
 DZ, R = 8, 3
 
@@ -46,18 +45,7 @@ def test_clips_are_stacked_once_per_grid_phase_with_events_at_their_tokens():
 
 @pytest.fixture(scope="module")
 def bundle():
-    from core.audio.encoder import make_encoder
-
-    torch.manual_seed(0)
-    vae = _perturb(MotionVAE(VAEConfig(latent_dim=DZ)), 0.01)
-    dens = {}
-    for kind in ("librosa", "vqpae"):
-        dim = make_encoder(kind).dim
-        dens[kind] = _perturb(Denoiser(DenoiserConfig(latent_dim=R * DZ, music_dim=R * dim, music_encoder=kind, d_model=32,
-                                                      n_layers=2, n_heads=2, max_tokens=16, frames_per_token=R)))
-    norm = Normalizer(np.zeros(272, np.float32), np.ones(272, np.float32))
-    return Bundle(vae=vae, normalizer=norm, latent_mean=torch.zeros(DZ), latent_std=torch.ones(DZ),
-                  denoisers=dens, music_checkpoint_dir=None)
+    return small_bundle(frames_per_token=R, max_tokens=16)
 
 
 def engine_for(bundle, audio, **controls):

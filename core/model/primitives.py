@@ -3,15 +3,15 @@
 The VAE keeps one latent per 30 Hz frame (its causal decoder turns each into the frame shown at
 that tick). The diffusion model may instead work on tokens that stack R consecutive frame
 latents, ``token_j = [z_{jR}, ..., z_{jR+R-1}]`` (R x Dz values), with the music features of the
-same R frames stacked the same way (``DenoiserConfig.frames_per_token``). Why: at one token per
-frame, the 18 history tokens of the live buffer hold 0.6 s of motion, less than one beat at
-most tempi; each next token is so predictable from the last few that the small model learns to
-extrapolate history rather than to follow the music, and free-running it drifts towards the mean
-latent (``discoforcing eval energy``). With R = 4 the same 28-token buffer sees 3.7 s (several
-beats and a step pattern), each token is a short motion primitive whose frames are denoised
-together (no independent noise per frame inside it), and the sampler runs once per R frames.
-The price is latency: a token is emitted ``window`` solver steps after its last music frame,
-so the engine delays output by ``window * R`` frames (``Engine.latency_frames``).
+same R frames stacked the same way (``DenoiserConfig.frames_per_token``). The idea: at one
+token per frame, the 18 history tokens of the live buffer hold 0.6 s of motion, less than one
+beat at most tempi, and free-running the small model drifts towards the mean latent
+(``discoforcing eval energy``); with R = 4 the same 28-token buffer sees 3.7 s, each token is a
+short motion primitive whose frames are denoised together, and the sampler runs once per R
+frames. The price is latency: a token is emitted ``window`` solver steps after its last music
+frame, so the engine delays output by ``window * R`` frames (``Engine.latency_frames``).
+Measured (README, ``docs/training/experiments``): R = 4 drifts just as much, jolts at the token
+rate and scores a lower BAS, so the shipped model keeps R = 1.
 
 These helpers are the one place the stacking is defined; training (``core.train.train``), the
 engine and the energy diagnostic all go through them.
@@ -26,7 +26,7 @@ def stack_frames(x, frames_per_token: int, phase: int = 0):
     """Per-frame rows (T, D) -> tokens (T', R*D): token j holds frames ``phase + jR .. phase +
     jR + R - 1`` (a trailing partial token is dropped). Works on numpy arrays and tensors."""
     R = int(frames_per_token)
-    if R < 1 or not 0 <= phase < max(R, 1):
+    if R < 1 or not 0 <= phase < R:
         raise ValueError(f"need frames_per_token >= 1 and 0 <= phase < frames_per_token, got {R}, {phase}")
     x = x[phase:]
     n = (x.shape[0] // R) * R
