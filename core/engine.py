@@ -165,8 +165,6 @@ class Engine:
         self.max_tokens = int(den0.cfg.max_tokens)
         # frames per diffusion token (core.model.primitives); load_bundle checks all models agree
         self.frames_per_token = int(getattr(den0.cfg, "frames_per_token", 1))
-        self._music_group: list[np.ndarray] = []  # this token's music frames so far
-        self._pending: deque = deque()  # (frame index, normalized frame latent) not yet decoded
         self.control_ranges["window"] = (2, min(20, self.max_tokens - 4))
         # Without explicit controls, start from the streaming defaults the model was trained for.
         c = controls or default_controls(bundle)
@@ -239,7 +237,8 @@ class Engine:
         self._latent_mean = np.asarray(b.latent_mean, dtype=np.float32).reshape(-1)
         self.decoder = StreamingDecoder272()
         self.smoother.reset()
-        self._music_group, self._pending = [], deque()
+        self._music_group: list[np.ndarray] = []  # this token's music frames so far
+        self._undecoded: deque = deque()  # (frame index, normalized frame latent) of emitted tokens
         self._applied = ctl
 
     @staticmethod
@@ -343,14 +342,14 @@ class Engine:
             resets = self.sampler.nan_resets
             for j, z in self.sampler.step(torch.from_numpy(cg)[None]):
                 zf = z.detach().cpu().numpy().astype(np.float32).reshape(R, -1)
-                self._pending.extend((j * R + i, zf[i]) for i in range(R))
+                self._undecoded.extend((j * R + i, zf[i]) for i in range(R))
             if self.sampler.nan_resets != resets:
                 self._error("sampler: non-finite values; window rebuilt from history", log_only=True)
         t2 = time.perf_counter()
         # one frame per tick in steady state; more after a burst (a shorter window), so that no
         # more than R - 1 frames wait
-        n_out = min(len(self._pending), max(1, len(self._pending) - (R - 1)))
-        decoded = [(index, self._decode(z, index)) for index, z in (self._pending.popleft() for _ in range(n_out))]
+        n_out = min(len(self._undecoded), max(1, len(self._undecoded) - (R - 1)))
+        decoded = [(index, self._decode(z, index)) for index, z in (self._undecoded.popleft() for _ in range(n_out))]
         t3 = time.perf_counter()
         self.tau += 1
         events = tuple(self._drain_events())

@@ -81,10 +81,10 @@ def load_bundle(checkpoint_dir: str | Path | None = None, device: str | torch.de
             if R < 1 or den.cfg.latent_dim != R * vae.cfg.latent_dim:
                 raise CheckpointError(f"{stem}.json: latent_dim {den.cfg.latent_dim} != {R} frames per token x VAE "
                                       f"latent_dim {vae.cfg.latent_dim}")
-            other = next(iter(denoisers.values()), None)
-            if other is not None and int(other.cfg.frames_per_token) != R:
-                raise CheckpointError(f"{stem}.json: {R} frames per token, but df_{next(iter(denoisers))} has "
-                                      f"{other.cfg.frames_per_token} (the engine switches encoders mid-stream)")
+            for name, other in denoisers.items():
+                if int(other.cfg.frames_per_token) != R:
+                    raise CheckpointError(f"{stem}.json: {R} frames per token, but df_{name} has "
+                                          f"{other.cfg.frames_per_token} (the engine switches encoders mid-stream)")
             denoisers[enc] = den
             config[stem.name] = json.loads(stem.with_suffix(".json").read_text())
     ar = None

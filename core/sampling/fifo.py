@@ -86,13 +86,9 @@ class StreamingSampler:
         self.next_emit = -(l - 1)  # the start-up history (rest) counts as already emitted
 
     # ------------------------------------------------------------------ helpers
-    def _noise(self, *shape: int) -> torch.Tensor:
-        return torch.randn(*shape, self.dz, generator=self.gen, dtype=self.dtype)
-
     def _noise_seq(self, batch: int, n: int, prev: torch.Tensor | None = None) -> torch.Tensor:
-        """(batch, n, Dz) noise along time, as the model was trained with (``ar1_noise``)."""
-        if self.rho == 0.0:
-            return self._noise(batch, n)
+        """(batch, n, Dz) noise along time, as the model was trained with (``ar1_noise``; for
+        rho = 0 plain ``randn`` draws)."""
         return ar1_noise((batch, n, self.dz), self.rho, self.gen, dtype=self.dtype, prev=prev)
 
     def _check(self, p: SamplerParams) -> SamplerParams:
@@ -158,7 +154,7 @@ class StreamingSampler:
         p = self.params
         B = self.batch
         c_new = c_new.to(self.dtype).reshape(B, self.dc)
-        fresh = self._noise_seq(B, 1, prev=self._last_eps if self.rho else None)
+        fresh = self._noise_seq(B, 1, prev=self._last_eps)
         self._last_eps = fresh[:, 0]
         self._append(fresh, c_new[:, None], torch.ones(B, 1, dtype=self.dtype))
         dt = 1.0 / (p.window * p.substeps)
