@@ -9,7 +9,8 @@ from core.motion.io import Motion, save_motion
 from core.motion.skeleton import REST_OFFSETS, rest_joints
 
 KEYS = {"fid_k", "fid_g", "div_k", "div_g", "div_k_gt", "div_g_gt", "bas", "fsr", "pfc",
-        "n_pred_clips", "n_gt_clips", "n_pred_frames", "n_gt_frames", "dropped_columns", "warnings"}
+        "n_pred_clips", "n_gt_clips", "n_pred_frames", "n_gt_frames", "dropped_columns", "warnings",
+        "fid_k_in_place"}
 
 
 def dance_joints(T, seed, J=22):
@@ -193,3 +194,23 @@ def test_a_geometric_test_no_gt_clip_triggers_is_left_out_of_fid(tmp_path):
     assert keep["fid_g"] > 1e6 * drop["fid_g"] and np.isfinite(drop["fid_g"])
     with pytest.raises(ValueError, match="flat_columns"):
         evaluate_dirs(pred, gt, flat_columns="ignore")
+
+
+def test_fid_k_in_place_takes_out_root_travel(tmp_path):
+    # the same dances, once on the spot and once sliding 1 m: the reference's kinetic features
+    # weigh absolute position (bracket quirk), so FID_k explodes; in place it does not
+    pred, slide, gt = tmp_path / "pred", tmp_path / "slide", tmp_path / "gt"
+    for i in range(4):
+        j = dance_joints(120, i)
+        write_npy(gt, f"g{i}", dance_joints(120, 10 + i))
+        write_npy(pred, f"p{i}", j)
+        moved = j.copy()
+        moved[..., 0] += np.linspace(0.0, 1.0, 120)[:, None]
+        write_npy(slide, f"p{i}", moved)
+    still, sliding = evaluate_dirs(pred, gt), evaluate_dirs(slide, gt)
+    assert sliding["fid_k"] > 10 * still["fid_k"]
+    assert abs(sliding["fid_k_in_place"] - still["fid_k_in_place"]) < 1e-4 * max(1.0, still["fid_k_in_place"])  # float32 files
+    # a clip that does not travel scores the same in place (its root stays at frame 0's x, z)
+    from core.eval.evaluate import in_place
+    j = dance_joints(50, 0)
+    assert np.allclose(in_place(j)[:, 0, [0, 2]], j[:1, 0, [0, 2]])

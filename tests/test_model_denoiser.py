@@ -20,7 +20,7 @@ def inputs(B=2, N=10):
     return torch.randn(B, N, 6, generator=g), torch.rand(B, N, generator=g), torch.randn(B, N, 5, generator=g)
 
 
-@pytest.mark.parametrize("pred", ["x0", "v"])
+@pytest.mark.parametrize("pred", ["x0", "v", "edm"])
 def test_shapes_and_velocity_consistency(pred):
     m = make(pred)
     x, k, c = inputs()
@@ -29,12 +29,32 @@ def test_shapes_and_velocity_consistency(pred):
     out = m(x, k, c, torch.tensor([False, True]))
     if pred == "x0":
         assert torch.allclose(v, (x - out) / k.clamp(min=m.cfg.k_min)[..., None])
-    else:
+    elif pred == "v":
         assert torch.equal(v, out)
     # x0 = x - k v on the linear path, both parameterizations
     x0 = m.predict_x0(x, k, c, torch.tensor([False, True]))
     kk = k.clamp(min=m.cfg.k_min)[..., None] if pred == "x0" else k[..., None]
     assert torch.allclose(x0, x - kk * v, atol=1e-5)
+
+
+def test_edm_preconditioning_matches_karras():
+    # c_skip, c_out, c_in of EDM on x = (1-k) x0 + k eps (sigma = k/(1-k) after rescaling by 1-k)
+    m = make("edm", sigma_data=0.7)
+    x, k, c = inputs()
+    s = 0.7
+    d = s ** 2 * (1 - k) ** 2 + k ** 2
+    c_skip, c_out = s ** 2 * (1 - k) / d, s * k / d.sqrt()
+    out = m(x, k, c)
+    assert torch.allclose(m.predict_x0(x, k, c), c_skip[..., None] * x + c_out[..., None] * out, atol=1e-6)
+    # the exact velocity agrees with (x - x0_hat) / k where k is not tiny, and stays finite at k = 0
+    v = m.velocity(x, k, c)
+    assert torch.allclose(v, (x - m.predict_x0(x, k, c)) / k[..., None], atol=1e-4)
+    k0 = torch.zeros_like(k)
+    assert torch.isfinite(m.velocity(x, k0, c)).all()
+    # at k = 0 the skip passes the clean input through: x0_hat = x
+    assert torch.allclose(m.predict_x0(x, k0, c), x, atol=1e-6)
+    with pytest.raises(ValueError, match="sigma_data"):
+        Denoiser(DenoiserConfig(prediction="edm", sigma_data=0.0))
 
 
 def test_null_token_ignores_music_and_masks_per_sample():

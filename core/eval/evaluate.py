@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from core.eval import metrics as M
+from core.eval.features import kinetic_features
 
 AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".mp3")
 MOTION_SUFFIXES = (".npz", ".npy")
@@ -68,6 +69,14 @@ def load_joints(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
     if not np.all(np.isfinite(joints)):
         raise ValueError(f"{path}: joint positions contain NaN or inf")
     return joints, beats
+
+
+def in_place(joints: np.ndarray) -> np.ndarray:
+    """``joints`` (T, J, 3) with the root's horizontal (x, z) travel since frame 0 taken out of
+    every joint: the dance danced on the spot (height and body pose untouched)."""
+    j = np.array(joints, dtype=np.float64)
+    j[..., [0, 2]] -= j[:, :1, [0, 2]] - j[:1, :1, [0, 2]]
+    return j
 
 
 def list_clips(folder: str | Path, what: str) -> list[Path]:
@@ -135,7 +144,10 @@ def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Pat
     """All metrics for the clips in ``pred_dir`` against those in ``gt_dir`` (see module doc).
 
     Keys: ``fid_k``, ``fid_g``, ``div_k``, ``div_g``, ``div_k_gt``, ``div_g_gt``, ``bas``, ``fsr``,
-    ``pfc`` (float or None), ``n_pred_clips``, ``n_gt_clips``, ``n_pred_frames``, ``n_gt_frames``,
+    ``pfc`` (float or None), ``fid_k_in_place`` (FID_k with every clip's horizontal root travel
+    removed, pred and GT alike: the reference's kinetic features weigh a joint's distance from the
+    start through their acceleration bracket quirk, so a root that slides a metre dominates FID_k;
+    this says what the body's kinetics alone score), ``n_pred_clips``, ``n_gt_clips``, ``n_pred_frames``, ``n_gt_frames``,
     ``dropped_columns`` and ``warnings`` (list of str). ``flat_columns``: "drop" (default) leaves
     feature columns that are constant over GT but not over pred out of FID and diversity;
     "keep" is the reference's behaviour (their z-scores divide by 1e-10).
@@ -205,6 +217,16 @@ def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Pat
     else:
         warns.append(f"diversity needs at least two gt clips (got {len(gt_j)}): div_k_gt, div_g_gt are null")
     out["dropped_columns"] = dropped if flat_columns == "drop" else {}
+    out["fid_k_in_place"] = None
+    if out["fid_k"] is not None:
+        ik = np.stack([kinetic_features(M.prepare_positions(in_place(j), proto, nj)) for j in pred_j])
+        gik = np.stack([kinetic_features(M.prepare_positions(in_place(j), proto, nj)) for j in gt_j])
+        if flat_columns == "drop":
+            flat = np.where(gik.std(axis=0) == 0)[0]
+            keep = np.setdiff1d(np.arange(gik.shape[1]), [int(i) for i in flat if np.any(ik[:, i] != gik[0, i])])
+            gik, ik = gik[:, keep], ik[:, keep]
+        gik_n, ik_n = M.normalize_by_gt(gik, ik)
+        out["fid_k_in_place"] = M.frechet_distance(ik_n, gik_n)
 
     # --- BAS
     scores = []

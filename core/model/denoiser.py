@@ -19,6 +19,13 @@ Buffers may be shorter than ``max_tokens`` (start of a stream) but not longer.
 ``prediction="x0"`` (default): the network outputs x0_hat and v = (x - x0_hat) / max(k, k_min)
 (Li & He 2025, "Back to Basics": x-prediction, loss in velocity space, better for a small
 network on a low-dimensional manifold). ``prediction="v"`` outputs v directly.
+``prediction="edm"``: Karras et al. (2022)'s preconditioning on this path, with D = s^2 (1-k)^2 + k^2
+(s = ``sigma_data``, the clean latents' std): the network sees x / sqrt(D) and
+x0_hat = c_skip x + c_out F with c_skip = s^2 (1-k) / D, c_out = s k / sqrt(D). It is a skip
+(x0_hat ~ x, as v-prediction) at low noise and x0-prediction at k = 1, and the velocity loss
+weighs F's error by s^2 / D, near uniform over k (x0-prediction weighs it by 1/k^2). Why: the
+x0 model's free-running stream calms towards the mean latent, the v model keeps its energy
+but slides; this sits between the two (README, "What does not work yet").
 The loss is the squared velocity error on tokens with k_t > 0 only.
 
 ``intensity=True``: cond_t also carries the DANCE INTENSITY e_t (m/s, the mean joint speed of
@@ -41,6 +48,9 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 
+PREDICTIONS = ("x0", "v", "edm")
+
+
 @dataclass
 class DenoiserConfig:
     latent_dim: int = 32
@@ -52,8 +62,9 @@ class DenoiserConfig:
     mlp_ratio: float = 2.0
     mlp_act: str = "gelu_tanh"  # "gelu_tanh" | "silu" (silu: ~8x cheaper on CPU; the preset's choice)
     max_tokens: int = 40  # training crop length = the longest buffer (history 30 + window 10)
-    prediction: str = "x0"  # "x0" | "v"
-    k_min: float = 0.05  # clamp of k in v = (x - x0_hat) / max(k, k_min)
+    prediction: str = "x0"  # "x0" | "v" | "edm"
+    k_min: float = 0.05  # clamp of k in v = (x - x0_hat) / max(k, k_min) (x0 only)
+    sigma_data: float = 1.0  # std of the clean (normalized) latents, for prediction="edm"
     p_uncond: float = 0.15  # training dropout of the music condition to the null token
     intensity: bool = False  # condition on the dance intensity e_t (see the module docstring)
     intensity_pool: int = 8  # tokens of music averaged by the inference-time intensity predictor
@@ -142,8 +153,10 @@ class Block(nn.Module):
 class Denoiser(nn.Module):
     def __init__(self, cfg: DenoiserConfig):
         super().__init__()
-        if cfg.prediction not in ("x0", "v"):
-            raise ValueError(f"prediction must be 'x0' or 'v', got {cfg.prediction!r}")
+        if cfg.prediction not in PREDICTIONS:
+            raise ValueError(f"prediction must be one of {PREDICTIONS}, got {cfg.prediction!r}")
+        if not cfg.sigma_data > 0:
+            raise ValueError(f"sigma_data must be > 0, got {cfg.sigma_data}")
         self.cfg = cfg
         d = cfg.d_model
         self.x_in = nn.Linear(cfg.latent_dim, d)
@@ -196,7 +209,7 @@ class Denoiser(nn.Module):
 
     def forward(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None,
                 intensity: torch.Tensor | None = None) -> torch.Tensor:
-        """Raw network output (x0_hat or v_hat by ``cfg.prediction``), (B, N, Dz).
+        """Raw network output (x0_hat, v_hat or F by ``cfg.prediction``), (B, N, Dz).
 
         x (B, N, Dz) noisy latents; k (B, N) noise levels; c (B, N, Dc) raw music features;
         null (B,) or (B, N) bool, True = use the learned null condition instead of c.
@@ -207,6 +220,8 @@ class Denoiser(nn.Module):
         if N > self.cfg.max_tokens:
             raise ValueError(f"buffer of {N} tokens exceeds max_tokens={self.cfg.max_tokens}")
         pos = self.pos[:N].flip(0)  # last token -> pos[0]
+        if self.cfg.prediction == "edm":
+            x = x * self._edm_d(k).rsqrt()[..., None]  # c_in: unit-variance input at every k
         h = self.x_in(x) + pos
         music = self.c_in((c - self.music_mean) / self.music_std)
         if self.cfg.intensity:
@@ -225,9 +240,17 @@ class Denoiser(nn.Module):
         s, b = self.ada_out(cond).chunk(2, dim=-1)
         return self.out(self.norm_out(h) * (1 + s) + b)
 
+    def _edm_d(self, k: torch.Tensor) -> torch.Tensor:
+        s2 = self.cfg.sigma_data ** 2
+        return s2 * (1 - k) ** 2 + k ** 2
+
     def to_velocity(self, out: torch.Tensor, x: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
         if self.cfg.prediction == "v":
             return out
+        if self.cfg.prediction == "edm":
+            # v = (x - c_skip x - c_out F) / k, with the 1/k cancelled by hand (exact at k = 0)
+            s, d = self.cfg.sigma_data, self._edm_d(k)
+            return ((k - s * s * (1 - k)) / d)[..., None] * x - (s * d.rsqrt())[..., None] * out
         return (x - out) / k.clamp(min=self.cfg.k_min)[..., None]
 
     def velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None,
@@ -316,6 +339,9 @@ class Denoiser(nn.Module):
 
     def predict_x0(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None) -> torch.Tensor:
         out = self(x, k, c, null)
+        if self.cfg.prediction == "edm":
+            s, d = self.cfg.sigma_data, self._edm_d(k)
+            return (s * s * (1 - k) / d)[..., None] * x + (s * k * d.rsqrt())[..., None] * out
         return out if self.cfg.prediction == "x0" else x - k[..., None] * out
 
     def loss(self, x0: torch.Tensor, c: torch.Tensor, k: torch.Tensor, generator: torch.Generator | None = None,
