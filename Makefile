@@ -34,9 +34,9 @@ test: $(BIN)/.installed system-deps
 test-all: $(BIN)/.installed system-deps
 	$(BIN)/python -m pytest -q -m '' $(PYTEST_ARGS)
 
-# The shipped checkpoint, from scratch: corpus -> VAE -> VQ-PAE -> DF (both encoders) -> AR
-# baseline. About an hour on a 2-core CPU (stages are wall-clock budgeted; a GPU trains more
-# steps in the same budget: add DEVICE=cuda).
+# The shipped checkpoint, from scratch: corpus -> VAE -> VQ-PAE -> DF (both encoders) -> the
+# rollout fine-tune of df_vqpae -> AR baseline. About 70 minutes on a 2-core CPU (stages are
+# wall-clock budgeted; a GPU trains more steps in the same budget: add DEVICE=cuda).
 DEVICE ?= auto
 CKPT_FILES := vae.safetensors vae.json feature_norm.safetensors latent_norm.safetensors \
 	music.safetensors music.json df_vqpae.safetensors df_vqpae.json df_librosa.safetensors df_librosa.json \

@@ -50,10 +50,9 @@ def test_it_dances_on_the_floor(engine_factory):
     j = np.stack([f.joints for f in frames])[30:]
     speed = mean_joint_speed(j, 30)
     # Clearly dancing, not standing: the corpus's idle standing moves at 0.008 m/s. The shipped
-    # model dances calmly here (~0.05 m/s over the drop's first 8 s, after the jitter filter;
-    # the ground truth's house moves at ~0.27 m/s): the small denoiser regresses towards
-    # calmer motion, an open shortfall (see the report).
-    assert speed.mean() > 0.03, "the body moves to the music"
+    # model moves at ~0.19 m/s over the drop's first 8 s (the ground truth's house at ~0.27 m/s;
+    # the x0 model that shipped before, ~0.05 m/s).
+    assert speed.mean() > 0.05, "the body moves to the music"
     assert j[..., 1].min() > -0.05, "nothing sinks into the floor"
     assert np.percentile(j[:, [7, 8, 10, 11], 1].min(1), 90) < 0.12, "a foot is on the floor most of the time"
     assert np.abs(j).max() < 20, "no explosion"
@@ -84,6 +83,6 @@ def test_mute_makes_the_body_settle_and_unmute_brings_the_dance_back(engine_fact
     frames += e.run_offline(90)
     s = mean_joint_speed(np.stack([f.joints for f in frames]), 30)
     dancing, muted, back = s[60:150].mean(), s[240:300].mean(), s[320:].mean()
-    # Measured: 0.078 m/s dancing, 0.017 m/s in the last 2 s of the 5 s mute (idle GT 0.008), 0.044 back.
-    assert muted < 0.02 and muted < 0.35 * dancing, f"muted {muted:.3f} m/s vs dancing {dancing:.3f}"
+    # Measured: 0.189 m/s dancing, 0.009 m/s in the last 2 s of the 5 s mute (idle GT 0.008), 0.110 back.
+    assert muted < 0.02 and muted < 0.15 * dancing, f"muted {muted:.3f} m/s vs dancing {dancing:.3f}"
     assert back > 2 * muted, "the music is back and so is the dance"

@@ -16,9 +16,11 @@ dynamics from the history's last token on, and the offset to the corpus fades ov
 it, the shipped model 283). The loss covers the window only; the history is the
 model's, not a target.
 
-Measured on the shipped model (README): the free-running stream gets back to the corpus's
+Measured (README): on an x0-prediction model the free-running stream gets back to the corpus's
 joint speed, but its motion is kinetically less real (FID_k several times higher, mean joint
-acceleration ~2x the corpus's), so the shipped checkpoint is not fine-tuned this way.
+acceleration ~2x the corpus's). On a v-prediction model, which keeps its energy but slides and
+keeps moving in a mute, it stops both and keeps the body's kinetics (acceleration 1.08x the
+corpus's): the shipped df_vqpae is that pair.
 """
 from __future__ import annotations
 

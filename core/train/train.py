@@ -1,5 +1,6 @@
 """Training recipes: ``train_vae``, ``train_music`` (delegates to core.audio), ``train_df``,
-``train_rollout`` (own-history fine-tune of a trained df; not in the shipped recipe), ``train_ar``
+``train_rollout`` (own-history fine-tune of a trained df; the shipped recipe runs it on
+df_vqpae), ``train_ar``
 and ``train_all`` (the shipped recipe, in order, into one checkpoint dir).
 
 Every recipe reads a corpus dir, writes its shipped EMA weights as ``<out>/<name>.safetensors``
@@ -7,8 +8,8 @@ Every recipe reads a corpus dir, writes its shipped EMA weights as ``<out>/<name
 ``<out>/train_<name>/`` (see core.train.runtime). Running the same command again resumes.
 
 Presets: ``tiny`` (seconds, for tests) and ``default`` (the shipped recipe; step counts are set
-from measured it/s so that vae + music + df_vqpae + df_librosa + ar fit in about an hour on a
-2-core CPU).
+from measured it/s so that vae + music + df_vqpae + its rollout fine-tune + df_librosa + ar fit
+in about 70 minutes on a 2-core CPU).
 """
 from __future__ import annotations
 
@@ -48,6 +49,8 @@ class Preset:
     # rollout fine-tune of df_<encoder> (core.train.rollout), by music encoder; absent: none
     rollout_train: dict[str, TrainConfig] = dataclasses.field(default_factory=dict)
     rollout: RolloutConfig = RolloutConfig()
+    # denoiser output by music encoder where it differs from df.prediction
+    df_prediction: dict[str, str] = dataclasses.field(default_factory=dict)
 
 
 PRESETS: dict[str, Preset] = {
@@ -67,7 +70,8 @@ PRESETS: dict[str, Preset] = {
     ),
     # Sized for a shared 2-core CPU: each stage has a wall-clock budget (see TrainConfig.time_budget_s)
     # and a step cap. Budgets: vae 10 min, df_vqpae 34 min (its validation loss still falls at
-    # 24 min), df_librosa 10 min, ar 3 min (+ music ~2.5 min, core.audio's) = ~60 min.
+    # 24 min), its rollout fine-tune 10 min, df_librosa 10 min, ar 3 min (+ music ~2.5 min,
+    # core.audio's) = ~70 min.
     "default": Preset(
         vae=VAEConfig(channels=128, enc_layers=2, dec_dilations=(1, 2, 4, 8, 1, 2), w_vel=1.0, w_acc=4.0, w_root=10.0),
         vae_train=TrainConfig(steps=6000, batch=32, lr=1e-3, warmup=200, crop=64, val_every=500, ckpt_every=500,
@@ -85,11 +89,15 @@ PRESETS: dict[str, Preset] = {
         ar=ARConfig(hidden=192),
         ar_train=TrainConfig(steps=1500, batch=32, lr=1e-3, warmup=100, crop=64, p_event_crop=0.25, val_every=500,
                              ckpt_every=500, time_budget_s=180),
-        # `train rollout` (not in `train all`): 10 min at a constant small LR from the trained
+        # `train rollout` (a `train all` stage): 10 min at a constant small LR from the trained
         # df_vqpae, a quarter of every batch own-history rows (rollouts take ~40% of the time).
         rollout_train={"vqpae": TrainConfig(steps=20000, batch=32, lr=1e-4, warmup=50, min_lr_frac=1.0, ema_decay=0.998,
                                             p_event_crop=0.25, val_every=1000, ckpt_every=500, time_budget_s=600)},
         rollout=RolloutConfig(),
+        # v-prediction + the rollout fine-tune for the shipped encoder: the pair keeps the corpus's
+        # energy free-running and stands still in a mute (README, "How good is it"). The librosa
+        # baseline has no rollout stage, and a v-model without one slides, so it stays x0.
+        df_prediction={"vqpae": "v"},
     ),
 }
 # Motion-primitive tokens (core.model.primitives): the default recipe with one diffusion token per
@@ -97,7 +105,7 @@ PRESETS: dict[str, Preset] = {
 # trained on windows of 4-10 tokens. Measured against the default (README): calmer, worse BAS; not shipped.
 PRESETS["primitive4"] = replace(
     PRESETS["default"], df=replace(PRESETS["default"].df, frames_per_token=4, window=6),
-    schedule=replace(PRESETS["default"].schedule, window=(4, 10)))
+    schedule=replace(PRESETS["default"].schedule, window=(4, 10)), rollout_train={}, df_prediction={})
 
 
 def get_preset(name: str) -> Preset:
@@ -286,7 +294,7 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
         if lat_va is not None:
             lat_va, mus_va, _ = stack_clips(lat_va, mus_va, R, all_phases=False)
     cfg = replace(P.df, frames_per_token=R, latent_dim=R * vae.cfg.latent_dim, music_dim=int(mus_tr[0].shape[1]), music_encoder=encoder,
-                  prediction=prediction or P.df.prediction,
+                  prediction=prediction or P.df_prediction.get(encoder, P.df.prediction),
                   intensity=P.df.intensity if intensity is None else bool(intensity),
                   noise_rho=P.df.noise_rho if noise_rho is None else float(noise_rho))
     sched = P.schedule if schedule == "hybrid" else replace(P.schedule, p_random=1.0, p_mono=0.0, p_trap=0.0)
@@ -449,8 +457,9 @@ def train_ar(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
 def train_all(data_dir, out_dir, preset: str = "default", device: str = "auto", seed: int = 0,
               encoders: tuple[str, ...] = ("vqpae", "librosa"), with_ar: bool = True, music_encoders: dict | None = None,
               threads: int | None = 2, budget_scale: float | None = 1.0) -> dict[str, Any]:
-    """The shipped recipe: vae -> music (VQ-PAE) -> df per encoder -> ar, into ``out_dir``.
-    Each stage resumes if its state exists; a finished stage is skipped."""
+    """The shipped recipe: vae -> music (VQ-PAE) -> df per encoder -> the rollout fine-tune of
+    those the preset has one for -> ar, into ``out_dir``. Each stage resumes if its state
+    exists; a finished stage is skipped."""
     out_dir = Path(out_dir)
     times: dict[str, Any] = {}
 
@@ -480,6 +489,17 @@ def train_all(data_dir, out_dir, preset: str = "default", device: str = "auto", 
     for enc in encoders:
         stage(f"df_{enc}", lambda enc=enc: train_df(data_dir, out_dir, enc, preset=preset, device=device, seed=seed,
                                                    music_encoder=me.get(enc), threads=threads, budget_scale=budget_scale))
+    for enc in (e for e in encoders if e in get_preset(preset).rollout_train):
+        name = f"df_{enc}_rollout"
+        if rollout_done(out_dir, enc):
+            print(f"[train all] {name}: already trained, skipping", file=sys.stderr)
+            times[name] = "skipped"
+            continue
+        print(f"[train all] {name} ...", file=sys.stderr)
+        t = time.perf_counter()
+        train_rollout(data_dir, out_dir, enc, preset=preset, device=device, seed=seed, music_encoder=me.get(enc),
+                      threads=threads, budget_scale=budget_scale)
+        times[name] = round(time.perf_counter() - t, 1)
     if with_ar:
         enc = encoders[0]
         stage("ar", lambda: train_ar(data_dir, out_dir, enc, preset=preset, device=device, seed=seed,

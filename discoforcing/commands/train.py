@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vae", default=None, help="dir with vae.* and the normalizers (default: --out)")
     p.add_argument("--music", default=None, help="dir with the music encoder checkpoint (default: --out)")
     p.add_argument("--prediction", default=None, choices=["x0", "v", "edm"],
-                   help="denoiser output: x0, v, or edm (Karras preconditioning); default: the preset's")
+                   help="denoiser output: x0, v, or edm (Karras preconditioning); default: the preset's (default preset: v for vqpae, x0 for librosa)")
     p.add_argument("--schedule", default="hybrid", choices=["hybrid", "random"], help="training noise schedules (df)")
     p.add_argument("--intensity", action="store_true",
                    help="df: condition on the dance intensity, predicted from the music at inference (README)")
