@@ -162,6 +162,12 @@ def test_train_all_tiny_cli_with_real_music_encoders(corpus, tmp_path):
     b = load_bundle(out)
     assert set(b.denoisers) == {"vqpae", "librosa"} and b.ar is not None
     assert (out / "music.safetensors").exists()
+    from core.train.train import rollout_done
+
+    assert rollout_done(out, "vqpae")  # the recipe's rollout stage fine-tuned df_vqpae in place
+    before = (out / "df_vqpae.safetensors").read_bytes()
+    assert main(["train", "all", "--data", str(corpus), "--out", str(out), "--preset", "tiny", "--device", "cpu"]) == 0
+    assert (out / "df_vqpae.safetensors").read_bytes() == before, "a finished recipe is skipped, not fine-tuned again"
 
 
 def test_event_crops_end_just_after_the_music_stops_or_restarts():

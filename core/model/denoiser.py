@@ -244,6 +244,11 @@ class Denoiser(nn.Module):
         s2 = self.cfg.sigma_data ** 2
         return s2 * (1 - k) ** 2 + k ** 2
 
+    def _edm_coeffs(self, k: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(c_skip, c_out), each (B, N, 1): x0_hat = c_skip x + c_out F."""
+        s, d = self.cfg.sigma_data, self._edm_d(k)
+        return (s * s * (1 - k) / d)[..., None], (s * k * d.rsqrt())[..., None]
+
     def to_velocity(self, out: torch.Tensor, x: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
         if self.cfg.prediction == "v":
             return out
@@ -340,8 +345,8 @@ class Denoiser(nn.Module):
     def predict_x0(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None) -> torch.Tensor:
         out = self(x, k, c, null)
         if self.cfg.prediction == "edm":
-            s, d = self.cfg.sigma_data, self._edm_d(k)
-            return (s * s * (1 - k) / d)[..., None] * x + (s * k * d.rsqrt())[..., None] * out
+            c_skip, c_out = self._edm_coeffs(k)
+            return c_skip * x + c_out * out
         return out if self.cfg.prediction == "x0" else x - k[..., None] * out
 
     def loss(self, x0: torch.Tensor, c: torch.Tensor, k: torch.Tensor, generator: torch.Generator | None = None,

@@ -466,9 +466,9 @@ def train_all(data_dir, out_dir, preset: str = "default", device: str = "auto", 
     def done(name: str) -> bool:
         return (out_dir / f"{name}.json").exists() and (out_dir / f"train_{name}" / "report.json").exists()
 
-    def stage(name: str, fn):
+    def stage(name: str, fn, finished=None):
         t = time.perf_counter()
-        if done(name):
+        if (finished or done)(name):
             print(f"[train all] {name}: already trained, skipping", file=sys.stderr)
             times[name] = "skipped"
             return
@@ -490,16 +490,10 @@ def train_all(data_dir, out_dir, preset: str = "default", device: str = "auto", 
         stage(f"df_{enc}", lambda enc=enc: train_df(data_dir, out_dir, enc, preset=preset, device=device, seed=seed,
                                                    music_encoder=me.get(enc), threads=threads, budget_scale=budget_scale))
     for enc in (e for e in encoders if e in get_preset(preset).rollout_train):
-        name = f"df_{enc}_rollout"
-        if rollout_done(out_dir, enc):
-            print(f"[train all] {name}: already trained, skipping", file=sys.stderr)
-            times[name] = "skipped"
-            continue
-        print(f"[train all] {name} ...", file=sys.stderr)
-        t = time.perf_counter()
-        train_rollout(data_dir, out_dir, enc, preset=preset, device=device, seed=seed, music_encoder=me.get(enc),
-                      threads=threads, budget_scale=budget_scale)
-        times[name] = round(time.perf_counter() - t, 1)
+        # the fine-tune writes df_<enc> in place: its JSON says whether it is done
+        stage(f"df_{enc}_rollout", lambda enc=enc: train_rollout(
+            data_dir, out_dir, enc, preset=preset, device=device, seed=seed, music_encoder=me.get(enc), threads=threads,
+            budget_scale=budget_scale), finished=lambda _, enc=enc: rollout_done(out_dir, enc))
     if with_ar:
         enc = encoders[0]
         stage("ar", lambda: train_ar(data_dir, out_dir, enc, preset=preset, device=device, seed=seed,
