@@ -79,6 +79,12 @@ def in_place(joints: np.ndarray) -> np.ndarray:
     return j
 
 
+def _flat_in_gt(gt: np.ndarray, pred: np.ndarray) -> list[int]:
+    """Feature columns constant over the GT clips but not over pred (their z-scores explode)."""
+    flat = np.where(gt.std(axis=0) == 0)[0]
+    return [int(i) for i in flat if np.any(pred[:, i] != gt[0, i])]
+
+
 def list_clips(folder: str | Path, what: str) -> list[Path]:
     folder = Path(folder)
     if not folder.is_dir():
@@ -187,8 +193,7 @@ def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Pat
     # named in the warnings and in ``dropped_columns``.
     dropped: dict[str, list[int]] = {}
     for name, g, p_ in (("kinetic", gk, pk), ("geometric", gm, pm)):
-        flat = np.where(g.std(axis=0) == 0)[0]
-        bad = [int(i) for i in flat if np.any(p_[:, i] != g[0, i])]
+        bad = _flat_in_gt(g, p_)
         if bad:
             dropped[name] = bad
             warns.append(f"{name} feature columns {bad} are constant over GT but not over pred: "
@@ -222,8 +227,7 @@ def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Pat
         ik = np.stack([kinetic_features(M.prepare_positions(in_place(j), proto, nj)) for j in pred_j])
         gik = np.stack([kinetic_features(M.prepare_positions(in_place(j), proto, nj)) for j in gt_j])
         if flat_columns == "drop":
-            flat = np.where(gik.std(axis=0) == 0)[0]
-            keep = np.setdiff1d(np.arange(gik.shape[1]), [int(i) for i in flat if np.any(ik[:, i] != gik[0, i])])
+            keep = np.setdiff1d(np.arange(gik.shape[1]), _flat_in_gt(gik, ik))
             gik, ik = gik[:, keep], ik[:, keep]
         gik_n, ik_n = M.normalize_by_gt(gik, ik)
         out["fid_k_in_place"] = M.frechet_distance(ik_n, gik_n)
