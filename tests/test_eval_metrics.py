@@ -84,6 +84,26 @@ def test_clip_bas_and_the_bailando_beat_cut():
     assert M.clip_bas(j, [20, 50, 61, 90], lodge) == pytest.approx((2 + np.exp(-121 / 18) + np.exp(-841 / 18)) / 4, abs=1e-9)
 
 
+def test_beat_speed_profile_of_a_hit_and_of_a_glide():
+    """A body that stops on every beat folds to a profile at ~0 on phase 0 (hit depth ~0); one
+    gliding at a constant speed folds to all ones (hit depth 1)."""
+    T, period = 121, 15
+    t = np.arange(T, dtype=np.float64)
+    hit = np.zeros((T, 2, 3))
+    hit[:, :, 0] = (t - period / (2 * np.pi) * np.sin(2 * np.pi * t / period))[:, None]  # speed 1 - cos
+    glide = np.zeros((T, 2, 3))
+    glide[:, :, 0] = t[:, None]
+    beats = np.arange(0, T, period)
+    prof, n = M.beat_speed_profile(hit, beats)
+    assert n == 8
+    assert prof.argmin() == 0 and M.hit_depth(prof / n) < 0.05
+    prof, n = M.beat_speed_profile(glide, beats)
+    np.testing.assert_allclose(prof / n, 1.0)
+    assert M.hit_depth(prof / n) == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="joints"):
+        M.beat_speed_profile(np.zeros((1, 2, 3)), beats)
+
+
 def test_clip_without_motion_beats_is_an_error():
     frozen = np.zeros((40, 22, 3))
     with pytest.raises(ValueError, match="no motion beats"):

@@ -150,7 +150,9 @@ def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Pat
     """All metrics for the clips in ``pred_dir`` against those in ``gt_dir`` (see module doc).
 
     Keys: ``fid_k``, ``fid_g``, ``div_k``, ``div_g``, ``div_k_gt``, ``div_g_gt``, ``bas``, ``fsr``,
-    ``pfc`` (float or None), ``fid_k_in_place`` (FID_k with every clip's horizontal root travel
+    ``pfc`` (float or None), ``hit_depth`` / ``hit_depth_gt`` and ``beat_speed_profile`` /
+    ``beat_speed_profile_gt`` (``metrics.beat_speed_profile``: the speed folded on the beat, and
+    its min over max; what BAS's motion beats are made of), ``fid_k_in_place`` (FID_k with every clip's horizontal root travel
     removed, pred and GT alike: the reference's kinetic features weigh a joint's distance from the
     start through their acceleration bracket quirk, so a root that slides a metre dominates FID_k;
     this says what the body's kinetics alone score), ``n_pred_clips``, ``n_gt_clips``, ``n_pred_frames``, ``n_gt_frames``,
@@ -233,7 +235,7 @@ def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Pat
         out["fid_k_in_place"] = M.frechet_distance(ik_n, gik_n)
 
     # --- BAS
-    scores = []
+    scores, scored = [], []
     for f, (joints, own_beats) in zip(pred_files, pred):
         if music is not None:
             beats = _music_beats_for(f.stem, music)
@@ -247,11 +249,21 @@ def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Pat
                 continue
         try:
             scores.append(M.clip_bas(joints, beats, proto))
+            scored.append((joints, beats))
         except ValueError as e:
             warns.append(f"BAS: {f.name}: {e}; clip left out")
     out["bas"] = float(np.mean(scores)) if scores else None
     if not scores:
         warns.append("BAS: no clip could be scored: bas is null")
+    # Why BAS is what it is: how deeply the speed dips on the beat, pred on the beats BAS used,
+    # GT on the beats its clips carry.
+    for suffix, clips in (("", scored), ("_gt", [(j, b) for j, b in gt if b is not None])):
+        tot, n = np.zeros(10), 0
+        for j, b in clips:
+            t, c = M.beat_speed_profile(j, b)
+            tot, n = tot + t, n + c
+        out[f"beat_speed_profile{suffix}"] = [round(float(v), 4) for v in tot / n] if n else None
+        out[f"hit_depth{suffix}"] = M.hit_depth(tot / n) if n else None
 
     # --- FSR (Lodge) and PFC (EDGE)
     left, right = [], []

@@ -191,6 +191,38 @@ def clip_bas(joints: np.ndarray, music_beats: np.ndarray, protocol: Protocol) ->
     return beat_align_score(mb, db)
 
 
+def beat_speed_profile(joints: np.ndarray, music_beats: np.ndarray, bins: int = 10) -> tuple[np.ndarray, int]:
+    """Mean joint speed folded on the beat: for every interval between consecutive music beats
+    (at least 5 frames long), the speed curve ``mean_j |p[t+1] - p[t]|`` resampled to ``bins``
+    phases in [0, 1) and divided by the interval's own mean. Returns the sum of those profiles
+    (bins,) and their count, so several clips pool by adding both.
+
+    Not a paper metric: it says why BAS is what it is. A dancer who hits the beat nearly stops
+    on it (profile near 0 at phase 0); BAS's motion beats are minima of the speed smoothed with
+    sigma = 5 frames, which leaves a shallow dip at a fast tempo without a minimum at all."""
+    p = np.asarray(joints, dtype=np.float64)
+    if p.ndim != 3 or p.shape[0] < 2:
+        raise ValueError(f"a beat speed profile needs (T>=2, J, 3) joints, got {p.shape}")
+    vel = np.mean(np.sqrt(np.sum((p[1:] - p[:-1]) ** 2, axis=2)), axis=1)
+    b = np.asarray(music_beats, dtype=np.int64).reshape(-1)
+    b = np.unique(b[(b >= 0) & (b <= len(vel))])
+    total, n = np.zeros(bins), 0
+    grid = np.arange(bins) / bins
+    for a, e in zip(b[:-1], b[1:]):
+        seg = vel[a:e]
+        if len(seg) < 5 or seg.mean() <= 0:
+            continue
+        total += np.interp(grid, np.arange(len(seg)) / len(seg), seg) / seg.mean()
+        n += 1
+    return total, n
+
+
+def hit_depth(profile: np.ndarray) -> float:
+    """Min over max of a beat speed profile: ~0.1 for the corpus's dancers, 1 for no beat at all."""
+    pr = np.asarray(profile, dtype=np.float64)
+    return float(pr.min() / pr.max()) if pr.size and pr.max() > 0 else 1.0
+
+
 # ------------------------------------------------------------------------------ foot metrics
 def foot_skating_ratio(joints: np.ndarray, ground_height: float = 0.0) -> tuple[float | None, float | None]:
     """Lodge FSR of one clip: per foot, the share of its contact frames in which it slides.
