@@ -151,6 +151,11 @@ def quantized_metrics(pred_k, pred_m, gt_k, gt_m) -> dict[str, float]:
 
 
 # ------------------------------------------------------------------------------ beat alignment
+def _mean_joint_step(p: np.ndarray) -> np.ndarray:
+    """``mean_j |p[t+1] - p[t]|`` (T-1,), metres per frame: the speed curve of BAS's motion beats."""
+    return np.mean(np.sqrt(np.sum((p[1:] - p[:-1]) ** 2, axis=2)), axis=1)
+
+
 def motion_beats(joints: np.ndarray, sigma: float = 5.0) -> tuple[np.ndarray, int]:
     """Motion beats as Bailando ``calc_db``: the strict local minima (``argrelextrema(np.less)``,
     never the end points) of the mean joint speed ``mean_j |p[t+1] - p[t]|`` (metres per frame)
@@ -162,7 +167,7 @@ def motion_beats(joints: np.ndarray, sigma: float = 5.0) -> tuple[np.ndarray, in
     p = np.asarray(joints, dtype=np.float64)
     if p.ndim != 3 or p.shape[0] < 2:
         raise ValueError(f"motion beats need (T>=2, J, 3) joints, got {p.shape}")
-    vel = np.mean(np.sqrt(np.sum((p[1:] - p[:-1]) ** 2, axis=2)), axis=1)
+    vel = _mean_joint_step(p)
     vel = gaussian_filter(vel, sigma)
     return argrelextrema(vel, np.less)[0], len(vel)
 
@@ -203,7 +208,7 @@ def beat_speed_profile(joints: np.ndarray, music_beats: np.ndarray, bins: int = 
     p = np.asarray(joints, dtype=np.float64)
     if p.ndim != 3 or p.shape[0] < 2:
         raise ValueError(f"a beat speed profile needs (T>=2, J, 3) joints, got {p.shape}")
-    vel = np.mean(np.sqrt(np.sum((p[1:] - p[:-1]) ** 2, axis=2)), axis=1)
+    vel = _mean_joint_step(p)
     b = np.asarray(music_beats, dtype=np.int64).reshape(-1)
     b = np.unique(b[(b >= 0) & (b <= len(vel))])
     total, n = np.zeros(bins), 0
