@@ -42,7 +42,7 @@ FPS = 30
 class Controls:
     """Live controls. Swapped whole; the engine reads one snapshot per tick."""
 
-    guidance: float = 1.0  # omega; swept 0.75-2 on the x0 model that shipped before: 1 gave the best FID and BAS
+    guidance: float = 1.0  # omega; swept 0.75-3 on the shipped model: only 1 re-aligns after every tempo switch (README)
     l_ctx: int = 8
     l_hist: int = 8
     window: int = 10

@@ -94,7 +94,7 @@ def test_avatar_pose_changes_over_time(studio, page):
 def test_mute_silences_what_the_model_hears_and_unmute_brings_the_music_back(studio, page):
     # What the click must do: the engine hears silence from the next tick and the music again
     # after un-mute, while the stream goes on; the shipped model settles in silence (below 10% of
-    # its dancing speed within about 1 s in most trials: docs/report) and dances again.
+    # its dancing speed after about 1.2 s, median of 6 trials: README) and dances again.
     src = studio.source
     heard = lambda: src.program.read(max(0, getattr(src, "tau", 0) - 3) * 735, 2 * 735)  # noqa: E731
     dancing = movement(studio, 2.0)  # two seconds: a calm bar of the intro does not decide it

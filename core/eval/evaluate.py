@@ -153,9 +153,10 @@ def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Pat
     ``pfc`` (float or None), ``hit_depth`` / ``hit_depth_gt`` and ``beat_speed_profile`` /
     ``beat_speed_profile_gt`` (``metrics.beat_speed_profile``: the speed folded on the beat, and
     its min over max; what BAS's motion beats are made of), ``fid_k_in_place`` (FID_k with
-    every clip's horizontal root travel removed, pred and GT alike: the reference's kinetic features weigh a joint's distance from the
-    start through their acceleration bracket quirk, so a root that slides a metre dominates FID_k;
-    this says what the body's kinetics alone score), ``n_pred_clips``, ``n_gt_clips``, ``n_pred_frames``, ``n_gt_frames``,
+    every clip's horizontal root travel removed, pred and GT alike: the reference's kinetic
+    features weigh a joint's distance from the start through their acceleration bracket quirk,
+    so a root that slides a metre dominates FID_k; this says what the body's kinetics alone
+    score), ``n_pred_clips``, ``n_gt_clips``, ``n_pred_frames``, ``n_gt_frames``,
     ``dropped_columns`` and ``warnings`` (list of str). ``flat_columns``: "drop" (default) leaves
     feature columns that are constant over GT but not over pred out of FID and diversity;
     "keep" is the reference's behaviour (their z-scores divide by 1e-10).
