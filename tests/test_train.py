@@ -323,3 +323,26 @@ def test_rollout_finetune_writes_in_place_and_refuses_a_second_time(corpus, tmp_
         train_rollout(corpus, out, "librosa", preset="tiny", device="cpu", music_encoder=FakeMusic(), threads=None)
     with pytest.raises(FileNotFoundError, match="no df_vqpae.json"):
         train_rollout(corpus, tmp_path / "empty_ck", "vqpae", preset="tiny", device="cpu", threads=None)
+
+
+def test_rollout_refills_run_eager_and_trace_nothing(corpus, tmp_path, monkeypatch):
+    """Each refill streams a fresh copy of the model; a TorchScript trace of every copy stays in
+    memory for good (~0.5 GB per refill at the default size), so refills must not trace."""
+    from core.model.checkpoint import load_module
+    from core.train.rollout import RolloutConfig, RolloutPool
+
+    out = tmp_path / "ck"
+    _tiny_df(corpus, out)
+    model = load_module(out / "df_librosa", kind="denoiser")
+    traces = []
+    real_trace = torch.jit.trace
+    monkeypatch.setattr(torch.jit, "trace", lambda *a, **kw: traces.append(1) or real_trace(*a, **kw))
+    N, W = model.cfg.max_tokens, model.cfg.window
+    rng = np.random.default_rng(0)
+    lat = [rng.standard_normal((60, model.cfg.latent_dim)).astype(np.float32) for _ in range(3)]
+    mus = [FakeMusic().encode_offline(np.zeros(60 * HOP, np.float32)) for _ in range(3)]
+    pool = RolloutPool(lat, mus, N, W, RolloutConfig(rows=2, streams=4, forced=3, free=10, min_free=8, every=2, reuse=1))
+    g = torch.Generator().manual_seed(0)
+    for _ in range(3):
+        pool.refill(model, g)
+    assert pool.refills == 3 and traces == []

@@ -75,8 +75,10 @@ class RolloutPool:
     def refill(self, model, g: torch.Generator) -> None:
         """Stream ``cfg.streams`` corpus crops with a frozen copy of ``model`` and cut rows."""
         cfg, H, W = self.cfg, self.H, self.W
+        # Eager, not ``warm_up``: at 64 streams a traced graph is no faster, and every trace of a
+        # fresh copy stays in TorchScript's memory (~0.5 GB per refill: a 10-minute fine-tune
+        # ran out of 24 GB).
         m = copy.deepcopy(model).cpu().eval()
-        m.warm_up(2 * cfg.streams)  # TorchScript graph of the guided step for this many streams
         z, c = self.crops.sample(cfg.streams, g)
         s = StreamingSampler(m, m.cfg.latent_dim, m.cfg.music_dim, self.N, self.params, batch=cfg.streams,
                              seed=int(torch.randint(1 << 30, (), generator=g)),
