@@ -213,3 +213,34 @@ def test_beat_anchor_loss_only_on_annotated_windows():
     assert st2["beat"] > 0 and float(anchored) == pytest.approx(float(base) + st2["beat"], rel=1e-5)
     anchored.backward()  # the anchor trains the encoder's periodic channel 0
     assert model.pae.proj.weight.grad[0].abs().sum() > 0
+
+
+def test_beat_phase_channels_are_the_gated_unit_phase_of_channel_0(music):
+    """``beat_phase``: four more channels, channel 0's phase on the unit circle (and its double
+    angle), scaled by tanh(A_0 / amp) and zeroed on silent frames; the stream agrees."""
+    from core.audio.train import PRESETS
+
+    cfg = VQPAEConfig(**{**PRESETS["default"]["model"], "beat_phase": True, "beat_phase_amp": 1.0})
+    torch.manual_seed(0)
+    enc = VQPAEEncoder(VQPAE(cfg))
+    assert enc.dim == cfg.vq_dim + 4 * cfg.pae_channels + 1 + 4
+    audio = music.copy()
+    audio[3 * SR : 4 * SR] = 0.0  # a one-second mute
+    off = enc.encode_offline(audio)
+    s = enc.stream()
+    rows = np.stack([s.step(audio[i * HOP : (i + 1) * HOP]) for i in range(len(off))])
+    assert np.abs(rows - off).max() <= 1e-5
+    v, K = cfg.vq_dim, cfg.pae_channels
+    a_cos, a_sin, energy = off[:, v].astype(np.float64), off[:, v + 1].astype(np.float64), off[:, v + 4 * K]
+    bp = off[:, -4:].astype(np.float64)
+    amp0 = np.hypot(a_cos, a_sin)
+    silent = energy <= cfg.beat_phase_silence
+    # the mute's frames (whose 1024-sample window lies inside it) are silent, the music's are not
+    assert silent[3 * 30 + 2 : 4 * 30].all() and not silent[: 3 * 30].any()
+    gate = np.tanh(amp0 / cfg.beat_phase_amp) * ~silent
+    assert np.allclose(np.hypot(bp[:, 0], bp[:, 1]), gate, atol=1e-5)
+    assert np.allclose(np.hypot(bp[:, 2], bp[:, 3]), gate, atol=1e-5)
+    ok = gate > 0.5  # the same angle as the amplitude-scaled pair, and its double
+    assert np.allclose(bp[ok, 0] * amp0[ok] / gate[ok], a_cos[ok], atol=1e-3 * (1 + amp0[ok]))
+    assert np.allclose(bp[ok, 2], (bp[ok, 0] ** 2 - bp[ok, 1] ** 2) / gate[ok], atol=1e-4)
+    assert np.abs(bp[silent]).max() == 0.0

@@ -10,13 +10,15 @@
     beat anchor (training only, ``beat_weight``): channel 0's F and phase -> the annotated
     tempo and beat phase at the window's end.
 
-Per-frame output c_t (``dim = vq_dim + 4K (+ 1)``; default 32 + 4*8 = 64, the shipped 65):
+Per-frame output c_t (``dim = vq_dim + 4K (+ 1) (+ 4)``; default 32 + 4*8 = 64, the shipped 65):
 
     [0 : vq_dim]                 f_vq (sum of the RVQ codewords)
     [vq_dim + 4k + 0, + 1]       A_k cos(2 pi phi_k), A_k sin(2 pi phi_k)   (phase at frame t)
     [vq_dim + 4k + 2]            F_k in Hz / 4 (a 120 bpm pulse is 2 Hz -> 0.5)
     [vq_dim + 4k + 3]            B_k
     [vq_dim + 4K]                frame loudness, mean normalised log-mel (``with_energy``)
+    [.. + 0 : + 4]               g cos psi, g sin psi, g cos 2psi, g sin 2psi (``beat_phase``):
+                                 channel 0's phase at unit amplitude, g its gate (0 in silence)
 
 Time s inside the window is in seconds with s = 0 at frame t (the window's last frame), so
 phi is the phase *now*. Row t depends on audio up to (t+1)*HOP only: receptive field
@@ -78,6 +80,18 @@ class VQPAEConfig:
     # learned branches look back 2-4 s (conv receptive field, PAE window), so on their own they
     # tell "the music just stopped" only seconds later; this one fixed number tells it at once.
     with_energy: bool = False
+    # Append the beat-anchored channel 0's phase at unit amplitude: cos, sin of psi and 2 psi
+    # (psi = -2 pi phi_0, the beat phase now). In the [A cos, A sin] pair the phase is scaled by
+    # a loudness-dependent A; at unit amplitude it is a clean clock for the denoiser, the 2 psi
+    # pair its half-beat. Gated to zero where there is no beat to follow: times tanh(A_0 / amp)
+    # (a fading periodicity fades the clock; 0 = no amplitude gate) and times 0 on a silent frame
+    # (loudness at or below ``beat_phase_silence``; digital silence is -1.5), which a mute shows
+    # at once where A_0 needs the PAE window (~4 s) to decay. An experiment, off in the shipped
+    # preset: at the full recipe it gave BAS 0.481 against 0.478 for a retrain without it
+    # (docs/training/experiments/bas_diagnosis.json).
+    beat_phase: bool = False
+    beat_phase_amp: float = 0.0
+    beat_phase_silence: float = -1.45
     # Beat anchoring (training only; inference is unchanged): weight of an auxiliary loss that
     # ties periodic channel 0 to the annotated beat at the window's end, its F to the tempo
     # (squared log2 ratio) and its phase to the beat phase (1 - cos). The plain autoencoder
@@ -92,7 +106,7 @@ class VQPAEConfig:
 
     @property
     def dim(self) -> int:
-        return self.vq_dim + 4 * self.pae_channels + int(self.with_energy)
+        return self.vq_dim + 4 * self.pae_channels + int(self.with_energy) + 4 * int(self.beat_phase)
 
     @property
     def conv_receptive_frames(self) -> int:
@@ -276,6 +290,16 @@ def _taper(cfg: VQPAEConfig) -> np.ndarray:
     return np.hanning(cfg.pae_window) if cfg.pae_hann else np.ones(cfg.pae_window)
 
 
+def beat_phase_features(amp0, phi0, energy, cfg: VQPAEConfig, xp=np):
+    """``beat_phase`` channels (..., 4) from channel 0's A, phi (cycles) and the frame loudness.
+
+    ``xp`` is ``numpy`` (the stream) or ``torch`` (``encode_mel``): one formula for both paths."""
+    psi = -2.0 * math.pi * phi0
+    gate = xp.tanh(amp0 / cfg.beat_phase_amp) if cfg.beat_phase_amp > 0 else xp.ones_like(amp0)
+    gate = gate * (energy > cfg.beat_phase_silence)
+    return xp.stack([gate * xp.cos(psi), gate * xp.sin(psi), gate * xp.cos(2.0 * psi), gate * xp.sin(2.0 * psi)], -1)
+
+
 class PeriodicHead(nn.Module):
     """FFT parameters (A, F, B) and FC phase over a causal window of the K periodic channels."""
 
@@ -416,14 +440,20 @@ class VQPAE(nn.Module):
         z = self.pae.proj(f[None])[0]  # (K, T)
         # Before the stream start the window holds zeros, exactly as the stream's ring does.
         zp = F.pad(z, (cfg.pae_window - 1, 0))
-        out = []
+        out, beat = [], []
+        energy = mel.mean(0).to(fvq.dtype)
         for t0 in range(0, T, chunk):  # chunks bound the (T, K, N) window tensor
             t1 = min(T, t0 + chunk)
             win = zp[:, t0 : t1 + cfg.pae_window - 1].unfold(-1, cfg.pae_window, 1).transpose(0, 1)
-            out.append(self.pae.features(*self.pae.params(win)))
+            amp, freq, off, phi = self.pae.params(win)
+            out.append(self.pae.features(amp, freq, off, phi))
+            if cfg.beat_phase:
+                beat.append(beat_phase_features(amp[:, 0], phi[:, 0], energy[t0:t1], cfg, xp=torch))
         parts = [fvq, torch.cat(out, 0)]
         if cfg.with_energy:
-            parts.append(mel.mean(0)[:, None].to(fvq.dtype))
+            parts.append(energy[:, None])
+        if cfg.beat_phase:
+            parts.append(torch.cat(beat, 0).to(fvq.dtype))
         return torch.cat(parts, dim=-1)
 
     @torch.no_grad()
@@ -546,6 +576,8 @@ class VQPAEStream:
         energy = float(mel.sum()) / mel.size
         if cfg.with_energy:
             row[v + 4 * K] = energy
+        if cfg.beat_phase:
+            row[v + 4 * K + int(cfg.with_energy):] = beat_phase_features(amp[0], phi[0], energy, cfg)
         k = 0 if cfg.beat_weight > 0 else int(np.argmax(amp))
         # Readout: the beat-anchored channel (else the strongest) -- its F as the tempo, its phase
         # as the beat.
