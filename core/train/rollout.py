@@ -73,7 +73,7 @@ class RolloutPool:
 
     @torch.no_grad()
     def refill(self, model, g: torch.Generator) -> None:
-        """Stream ``cfg.streams`` corpus crops with a frozen copy of ``model`` and cut rows."""
+        """Stream ``cfg.streams`` corpus crops with a copy of ``model`` (its weights as they are now) and cut rows."""
         cfg, H, W = self.cfg, self.H, self.W
         # Eager, not ``warm_up``: at 64 streams a traced graph is no faster, and every trace of a
         # fresh copy stays in TorchScript's memory (~0.5 GB per refill: a 10-minute fine-tune
