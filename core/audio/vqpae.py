@@ -453,7 +453,7 @@ class VQPAE(nn.Module):
         if cfg.with_energy:
             parts.append(energy[:, None])
         if cfg.beat_phase:
-            parts.append(torch.cat(beat, 0).to(fvq.dtype))
+            parts.append(torch.cat(beat, 0))
         return torch.cat(parts, dim=-1)
 
     @torch.no_grad()
