@@ -244,3 +244,28 @@ def test_beat_phase_channels_are_the_gated_unit_phase_of_channel_0(music):
     assert np.allclose(bp[ok, 0] * amp0[ok] / gate[ok], a_cos[ok], atol=1e-3 * (1 + amp0[ok]))
     assert np.allclose(bp[ok, 2], (bp[ok, 0] ** 2 - bp[ok, 1] ** 2) / gate[ok], atol=1e-4)
     assert np.abs(bp[silent]).max() == 0.0
+
+
+def test_silence_gate_zeroes_every_channel_but_loudness_on_silent_frames(music):
+    """``silence_gate``: on a silent frame c_t is 0 except the loudness; on the music's frames
+    it is the ungated row; the stream agrees with the offline encoding."""
+    from core.audio.train import PRESETS
+
+    base = VQPAEConfig(**PRESETS["default"]["model"])
+    encs = []
+    for cfg in (base, VQPAEConfig(**{**PRESETS["default"]["model"], "silence_gate": True})):
+        torch.manual_seed(0)  # the gate has no weights: both get the same ones
+        encs.append(VQPAEEncoder(VQPAE(cfg)))
+    plain, gated = encs
+    audio = music.copy()
+    audio[3 * SR : 4 * SR] = 0.0  # a one-second mute
+    ref, off = plain.encode_offline(audio), gated.encode_offline(audio)
+    s = gated.stream()
+    rows = np.stack([s.step(audio[i * HOP : (i + 1) * HOP]) for i in range(len(off))])
+    assert np.abs(rows - off).max() <= 1e-5
+    e_col = base.vq_dim + 4 * base.pae_channels
+    silent = ref[:, e_col] <= base.silence_floor
+    assert silent[3 * 30 + 2 : 4 * 30].all() and not silent[: 3 * 30].any()
+    assert np.abs(np.delete(off[silent], e_col, axis=1)).max() == 0.0
+    assert np.abs(np.delete(ref[silent], e_col, axis=1)).max() > 0.1  # ungated, the mute looks like music
+    assert np.array_equal(off[~silent], ref[~silent]) and np.array_equal(off[:, e_col], ref[:, e_col])

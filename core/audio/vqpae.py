@@ -19,6 +19,7 @@ Per-frame output c_t (``dim = vq_dim + 4K (+ 1) (+ 4)``; default 32 + 4*8 = 64, 
     [vq_dim + 4K]                frame loudness, mean normalised log-mel (``with_energy``)
     [.. + 0 : + 4]               g cos psi, g sin psi, g cos 2psi, g sin 2psi (``beat_phase``):
                                  channel 0's phase at unit amplitude, g its gate (0 in silence)
+    ``silence_gate``: on a silent frame every channel but the loudness is 0.
 
 Time s inside the window is in seconds with s = 0 at frame t (the window's last frame), so
 phi is the phase *now*. Row t depends on audio up to (t+1)*HOP only: receptive field
@@ -92,6 +93,15 @@ class VQPAEConfig:
     beat_phase: bool = False
     beat_phase_amp: float = 0.0
     beat_phase_silence: float = -1.45
+    # Silence gate: on a frame whose loudness is at or below ``silence_floor`` every channel of
+    # c_t but the loudness itself is set to 0. The RVQ code needs ~1.5 s of silence to change and
+    # the PAE window (~4 s) keeps ~85 % of its periodic state after 2 s, so after a mute c_t
+    # goes on looking like music for seconds; gated, every silent frame is one fixed row that
+    # the denoiser can tie to standing still. Per-frame, so causal. An experiment, off in the
+    # preset: learned by the rollout fine-tune it made the stop after a mute slower (within 1 s
+    # in 0 of 6 trials against 3 of 6; docs/training/experiments/mute_stop_experiments.json).
+    silence_gate: bool = False
+    silence_floor: float = -1.45
     # Beat anchoring (training only; inference is unchanged): weight of an auxiliary loss that
     # ties periodic channel 0 to the annotated beat at the window's end, its F to the tempo
     # (squared log2 ratio) and its phase to the beat phase (1 - cos). The plain autoencoder
@@ -300,6 +310,17 @@ def beat_phase_features(amp0, phi0, energy, cfg: VQPAEConfig, xp=np):
     return xp.stack([gate * xp.cos(psi), gate * xp.sin(psi), gate * xp.cos(2.0 * psi), gate * xp.sin(2.0 * psi)], -1)
 
 
+def silence_gated(rows, energy, cfg: VQPAEConfig, xp=np):
+    """``silence_gate``: rows (..., dim) with every channel but the loudness zeroed where the
+    frame loudness ``energy`` (...,) is at or below ``cfg.silence_floor``. Same ``xp`` rule as
+    ``beat_phase_features``."""
+    keep = xp.asarray(energy) > cfg.silence_floor
+    mask = xp.ones_like(rows) * (keep[..., None] if xp is np else keep[..., None].to(rows.dtype))
+    if cfg.with_energy:  # the loudness channel itself always passes
+        mask[..., cfg.vq_dim + 4 * cfg.pae_channels] = 1.0
+    return rows * mask
+
+
 class PeriodicHead(nn.Module):
     """FFT parameters (A, F, B) and FC phase over a causal window of the K periodic channels."""
 
@@ -454,7 +475,10 @@ class VQPAE(nn.Module):
             parts.append(energy[:, None])
         if cfg.beat_phase:
             parts.append(torch.cat(beat, 0))
-        return torch.cat(parts, dim=-1)
+        rows = torch.cat(parts, dim=-1)
+        if cfg.silence_gate:
+            rows = silence_gated(rows, energy, cfg, xp=torch)
+        return rows
 
     @torch.no_grad()
     def encode_audio(self, audio: np.ndarray) -> np.ndarray:
@@ -578,6 +602,8 @@ class VQPAEStream:
             row[v + 4 * K] = energy
         if cfg.beat_phase:
             row[v + 4 * K + int(cfg.with_energy):] = beat_phase_features(amp[0], phi[0], energy, cfg)
+        if cfg.silence_gate:
+            row[:] = silence_gated(row, energy, cfg)
         k = 0 if cfg.beat_weight > 0 else int(np.argmax(amp))
         # Readout: the beat-anchored channel (else the strongest) -- its F as the tempo, its phase
         # as the beat.
