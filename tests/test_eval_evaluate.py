@@ -10,7 +10,8 @@ from core.motion.skeleton import REST_OFFSETS, rest_joints
 
 KEYS = {"fid_k", "fid_g", "div_k", "div_g", "div_k_gt", "div_g_gt", "bas", "fsr", "pfc",
         "n_pred_clips", "n_gt_clips", "n_pred_frames", "n_gt_frames", "dropped_columns", "warnings",
-        "fid_k_in_place", "hit_depth", "hit_depth_gt", "beat_speed_profile", "beat_speed_profile_gt"}
+        "fid_k_in_place", "hit_depth", "hit_depth_gt", "beat_speed_profile", "beat_speed_profile_gt",
+        "stop_depth", "stop_on_beat", "stop_offset_sd", "stop_depth_gt", "stop_on_beat_gt", "stop_offset_sd_gt"}
 
 
 def dance_joints(T, seed, J=22):

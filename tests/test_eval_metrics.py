@@ -104,6 +104,35 @@ def test_beat_speed_profile_of_a_hit_and_of_a_glide():
         M.beat_speed_profile(np.zeros((1, 2, 3)), beats)
 
 
+def test_beat_stop_timing_tells_a_late_stop_from_a_missing_one():
+    """Stopping 3 frames after every beat (period 15: 0.2 beats late) keeps each interval's
+    stop deep but off the beat; on time it is on the beat; a glide has no stop at all. Folded,
+    late and on-time stops alike give a deep profile only when they are on the beat."""
+    T, period = 151, 15
+    t = np.arange(T, dtype=np.float64)
+
+    def body(shift):
+        j = np.zeros((T, 2, 3))
+        u = t - shift
+        j[:, :, 0] = (u - period / (2 * np.pi) * np.sin(2 * np.pi * u / period))[:, None]
+        return j
+
+    beats = np.arange(0, T, period)
+    on, depth = M.beat_stop_timing(body(0.0), beats)
+    assert len(on) == 10 and np.abs(on).max() < 0.1 and depth.max() < 0.05
+    late, depth = M.beat_stop_timing(body(3.0), beats)
+    assert np.allclose(late, 0.2, atol=0.07) and depth.max() < 0.05
+    s_on, s_late = M.stop_timing_summary(on, depth), M.stop_timing_summary(late, depth)
+    assert s_on["stop_on_beat"] == 1.0 and s_late["stop_on_beat"] == 0.0 and s_late["stop_depth"] < 0.05
+    glide = np.zeros((T, 2, 3))
+    glide[:, :, 0] = t[:, None]
+    _, depth = M.beat_stop_timing(glide, beats)
+    assert np.allclose(depth, 1.0)
+    assert M.stop_timing_summary(np.zeros(0), np.zeros(0))["stop_depth"] is None
+    with pytest.raises(ValueError, match="joints"):
+        M.beat_stop_timing(np.zeros((1, 2, 3)), beats)
+
+
 def test_clip_without_motion_beats_is_an_error():
     frozen = np.zeros((40, 22, 3))
     with pytest.raises(ValueError, match="no motion beats"):

@@ -317,3 +317,22 @@ def test_energy_profile_refuses_bad_blocks(bundle, corpus):
     with pytest.raises(ValueError, match="long enough"):
         energy_profile(bundle, corpus, seconds=4.0, block_s=1.0, offset_s=30.0, seeds=(0,),
                        controls=Controls(encoder="librosa", window=4))
+
+
+def test_noise_level_sweep_scores_the_vae_at_level_0_and_the_denoiser_above(bundle, corpus):
+    from core.eval.timing import noise_level_sweep
+
+    kw = dict(levels=(0.0, 1.0), seconds=6.0, max_clips=2, encoder="librosa", steps_per_unit=2)
+    r = noise_level_sweep(bundle, corpus, seed=0, **kw)
+    assert r["clips"] == 2 and r["window"] + r["history"] == bundle.denoisers["librosa"].cfg.max_tokens
+    lo, hi = r["levels"]
+    for row in (lo, hi):
+        assert 0 <= row["hit_depth"] <= 1 and 0 <= row["stop_on_beat"] <= 1 and row["stop_depth"] >= 0
+    # level 0 is the decoded ground truth: no noise is drawn, so the seed does not matter
+    r2 = noise_level_sweep(bundle, corpus, seed=5, **kw)
+    assert r2["levels"][0] == lo and r2["levels"][1] != hi
+    assert noise_level_sweep(bundle, corpus, seed=0, **kw) == r  # seeded
+    with pytest.raises(ValueError, match=r"\[0, 1\]"):
+        noise_level_sweep(bundle, corpus, levels=(1.5,), encoder="librosa")
+    with pytest.raises(ValueError, match="df_nope"):
+        noise_level_sweep(bundle, corpus, encoder="nope")

@@ -152,7 +152,9 @@ def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Pat
     Keys: ``fid_k``, ``fid_g``, ``div_k``, ``div_g``, ``div_k_gt``, ``div_g_gt``, ``bas``, ``fsr``,
     ``pfc`` (float or None), ``hit_depth`` / ``hit_depth_gt`` and ``beat_speed_profile`` /
     ``beat_speed_profile_gt`` (``metrics.beat_speed_profile``: the speed folded on the beat, and
-    its min over max; what BAS's motion beats are made of), ``fid_k_in_place`` (FID_k with
+    its min over max; what BAS's motion beats are made of), ``stop_depth`` / ``stop_on_beat`` /
+    ``stop_offset_sd`` and their ``_gt`` (``metrics.stop_timing_summary``: the same curve per beat
+    interval, how deep its minimum and how far from the beat), ``fid_k_in_place`` (FID_k with
     every clip's horizontal root travel removed, pred and GT alike: the reference's kinetic
     features weigh a joint's distance from the start through their acceleration bracket quirk,
     so a root that slides a metre dominates FID_k; this says what the body's kinetics alone
@@ -265,6 +267,11 @@ def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Pat
             tot, n = tot + t, n + c
         out[f"beat_speed_profile{suffix}"] = [round(float(v), 4) for v in tot / n] if n else None
         out[f"hit_depth{suffix}"] = M.hit_depth(tot / n) if n else None
+        # the same speed curve per interval: are the stops there, and are they on the beat?
+        timing = [M.beat_stop_timing(j, b) for j, b in clips]
+        summary = M.stop_timing_summary(np.concatenate([o for o, _ in timing]) if timing else np.zeros(0),
+                                        np.concatenate([d for _, d in timing]) if timing else np.zeros(0))
+        out.update({f"{k}{suffix}": v for k, v in summary.items()})
 
     # --- FSR (Lodge) and PFC (EDGE)
     left, right = [], []

@@ -228,6 +228,44 @@ def hit_depth(profile: np.ndarray) -> float:
     return float(pr.min() / pr.max()) if pr.size and pr.max() > 0 else 1.0
 
 
+def beat_stop_timing(joints: np.ndarray, music_beats: np.ndarray, min_speed: float = 0.002) -> tuple[np.ndarray, np.ndarray]:
+    """Where and how deeply the body stops in each interval between consecutive music beats
+    (at least 5 frames long, peak speed above ``min_speed`` m/frame): the offset of the speed
+    minimum from the nearer beat, in beats (-0.5 .. 0.5, negative = before the beat), and the
+    interval's own min over max. Returns (offsets, depths), one entry per interval, so clips
+    pool by concatenation.
+
+    Not a paper metric: it splits ``hit_depth`` into "does it stop" (the depth, unfolded) and
+    "when" (the offset). A shallow folded profile with deep per-interval stops means the stops
+    are there but off the beat."""
+    p = np.asarray(joints, dtype=np.float64)
+    if p.ndim != 3 or p.shape[0] < 2:
+        raise ValueError(f"beat stop timing needs (T>=2, J, 3) joints, got {p.shape}")
+    vel = _mean_joint_step(p)
+    b = np.asarray(music_beats, dtype=np.int64).reshape(-1)
+    b = np.unique(b[(b >= 0) & (b <= len(vel))])
+    offsets, depths = [], []
+    for a, e in zip(b[:-1], b[1:]):
+        seg = vel[a:e]
+        if len(seg) < 5 or seg.max() <= min_speed:
+            continue
+        ph = seg.argmin() / len(seg)
+        offsets.append(ph if ph < 0.5 else ph - 1.0)
+        depths.append(seg.min() / seg.max())
+    return np.asarray(offsets), np.asarray(depths)
+
+
+def stop_timing_summary(offsets: np.ndarray, depths: np.ndarray, on_beat: float = 0.1) -> dict[str, float | None]:
+    """``beat_stop_timing`` pooled: ``stop_depth`` (median per-interval min over max),
+    ``stop_on_beat`` (share of intervals whose minimum lies within ``on_beat`` beats of a beat)
+    and ``stop_offset_sd`` (beats)."""
+    o, d = np.asarray(offsets, np.float64), np.asarray(depths, np.float64)
+    if o.size == 0:
+        return {"stop_depth": None, "stop_on_beat": None, "stop_offset_sd": None}
+    return {"stop_depth": float(np.median(d)), "stop_on_beat": float(np.mean(np.abs(o) <= on_beat)),
+            "stop_offset_sd": float(np.std(o))}
+
+
 # ------------------------------------------------------------------------------ foot metrics
 def foot_skating_ratio(joints: np.ndarray, ground_height: float = 0.0) -> tuple[float | None, float | None]:
     """Lodge FSR of one clip: per foot, the share of its contact frames in which it slides.
