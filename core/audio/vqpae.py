@@ -99,7 +99,7 @@ class VQPAEConfig:
     # goes on looking like music for seconds; gated, every silent frame is one fixed row that
     # the denoiser can tie to standing still. Per-frame, so causal. An experiment, off in the
     # preset: learned by the rollout fine-tune it made the stop after a mute slower (within 1 s
-    # in 0 of 6 trials against 3 of 6; docs/training/experiments/mute_stop_experiments.json).
+    # in 1 of 12 trials against 6 of 12; docs/training/experiments/mute_stop_experiments.json).
     silence_gate: bool = False
     silence_floor: float = -1.45
     # Beat anchoring (training only; inference is unchanged): weight of an auxiliary loss that
