@@ -196,6 +196,18 @@ def clip_bas(joints: np.ndarray, music_beats: np.ndarray, protocol: Protocol) ->
     return beat_align_score(mb, db)
 
 
+def _beat_segments(joints: np.ndarray, music_beats: np.ndarray, what: str) -> list[np.ndarray]:
+    """The speed curve ``mean_j |p[t+1] - p[t]|`` cut at consecutive music beats: one piece per
+    interval of at least 5 frames (shorter ones say nothing about where in the beat it stops)."""
+    p = np.asarray(joints, dtype=np.float64)
+    if p.ndim != 3 or p.shape[0] < 2:
+        raise ValueError(f"{what} needs (T>=2, J, 3) joints, got {p.shape}")
+    vel = _mean_joint_step(p)
+    b = np.asarray(music_beats, dtype=np.int64).reshape(-1)
+    b = np.unique(b[(b >= 0) & (b <= len(vel))])
+    return [vel[a:e] for a, e in zip(b[:-1], b[1:]) if e - a >= 5]
+
+
 def beat_speed_profile(joints: np.ndarray, music_beats: np.ndarray, bins: int = 10) -> tuple[np.ndarray, int]:
     """Mean joint speed folded on the beat: for every interval between consecutive music beats
     (at least 5 frames long), the speed curve ``mean_j |p[t+1] - p[t]|`` resampled to ``bins``
@@ -205,17 +217,10 @@ def beat_speed_profile(joints: np.ndarray, music_beats: np.ndarray, bins: int = 
     Not a paper metric: it says why BAS is what it is. A dancer who hits the beat nearly stops
     on it (profile near 0 at phase 0); BAS's motion beats are minima of the speed smoothed with
     sigma = 5 frames, which leaves a shallow dip at a fast tempo without a minimum at all."""
-    p = np.asarray(joints, dtype=np.float64)
-    if p.ndim != 3 or p.shape[0] < 2:
-        raise ValueError(f"a beat speed profile needs (T>=2, J, 3) joints, got {p.shape}")
-    vel = _mean_joint_step(p)
-    b = np.asarray(music_beats, dtype=np.int64).reshape(-1)
-    b = np.unique(b[(b >= 0) & (b <= len(vel))])
     total, n = np.zeros(bins), 0
     grid = np.arange(bins) / bins
-    for a, e in zip(b[:-1], b[1:]):
-        seg = vel[a:e]
-        if len(seg) < 5 or seg.mean() <= 0:
+    for seg in _beat_segments(joints, music_beats, "a beat speed profile"):
+        if seg.mean() <= 0:
             continue
         total += np.interp(grid, np.arange(len(seg)) / len(seg), seg) / seg.mean()
         n += 1
@@ -238,16 +243,9 @@ def beat_stop_timing(joints: np.ndarray, music_beats: np.ndarray, min_speed: flo
     Not a paper metric: it splits ``hit_depth`` into "does it stop" (the depth, unfolded) and
     "when" (the offset). A shallow folded profile with deep per-interval stops means the stops
     are there but off the beat."""
-    p = np.asarray(joints, dtype=np.float64)
-    if p.ndim != 3 or p.shape[0] < 2:
-        raise ValueError(f"beat stop timing needs (T>=2, J, 3) joints, got {p.shape}")
-    vel = _mean_joint_step(p)
-    b = np.asarray(music_beats, dtype=np.int64).reshape(-1)
-    b = np.unique(b[(b >= 0) & (b <= len(vel))])
     offsets, depths = [], []
-    for a, e in zip(b[:-1], b[1:]):
-        seg = vel[a:e]
-        if len(seg) < 5 or seg.max() <= min_speed:
+    for seg in _beat_segments(joints, music_beats, "beat stop timing"):
+        if seg.max() <= min_speed:
             continue
         ph = seg.argmin() / len(seg)
         offsets.append(ph if ph < 0.5 else ph - 1.0)
