@@ -234,7 +234,7 @@ def test_beat_phase_channels_are_the_gated_unit_phase_of_channel_0(music):
     a_cos, a_sin, energy = off[:, v].astype(np.float64), off[:, v + 1].astype(np.float64), off[:, v + 4 * K]
     bp = off[:, -4:].astype(np.float64)
     amp0 = np.hypot(a_cos, a_sin)
-    silent = energy <= cfg.beat_phase_silence
+    silent = energy <= cfg.silence_floor
     # the mute's frames (whose 1024-sample window lies inside it) are silent, the music's are not
     assert silent[3 * 30 + 2 : 4 * 30].all() and not silent[: 3 * 30].any()
     gate = np.tanh(amp0 / cfg.beat_phase_amp) * ~silent

@@ -86,13 +86,12 @@ class VQPAEConfig:
     # a loudness-dependent A; at unit amplitude it is a clean clock for the denoiser, the 2 psi
     # pair its half-beat. Gated to zero where there is no beat to follow: times tanh(A_0 / amp)
     # (a fading periodicity fades the clock; 0 = no amplitude gate) and times 0 on a silent frame
-    # (loudness at or below ``beat_phase_silence``; digital silence is -1.5), which a mute shows
+    # (loudness at or below ``silence_floor``; digital silence is -1.5), which a mute shows
     # at once where A_0 needs the PAE window (~4 s) to decay. An experiment, off in the shipped
     # preset: at the full recipe it gave BAS 0.481 against 0.478 for a retrain without it
     # (docs/training/experiments/bas_diagnosis.json).
     beat_phase: bool = False
     beat_phase_amp: float = 0.0
-    beat_phase_silence: float = -1.45
     # Silence gate: on a frame whose loudness is at or below ``silence_floor`` every channel of
     # c_t but the loudness itself is set to 0. The RVQ code needs ~1.5 s of silence to change and
     # the PAE window (~4 s) keeps ~85 % of its periodic state after 2 s, so after a mute c_t
@@ -101,7 +100,7 @@ class VQPAEConfig:
     # preset: learned by the rollout fine-tune it made the stop after a mute slower (within 1 s
     # in 1 of 12 trials against 6 of 12; docs/training/experiments/mute_stop_experiments.json).
     silence_gate: bool = False
-    silence_floor: float = -1.45
+    silence_floor: float = -1.45  # loudness of a silent frame, for beat_phase and silence_gate
     # Beat anchoring (training only; inference is unchanged): weight of an auxiliary loss that
     # ties periodic channel 0 to the annotated beat at the window's end, its F to the tempo
     # (squared log2 ratio) and its phase to the beat phase (1 - cos). The plain autoencoder
@@ -306,7 +305,7 @@ def beat_phase_features(amp0, phi0, energy, cfg: VQPAEConfig, xp=np):
     ``xp`` is ``numpy`` (the stream) or ``torch`` (``encode_mel``): one formula for both paths."""
     psi = -2.0 * math.pi * phi0
     gate = xp.tanh(amp0 / cfg.beat_phase_amp) if cfg.beat_phase_amp > 0 else xp.ones_like(amp0)
-    gate = gate * (energy > cfg.beat_phase_silence)
+    gate = gate * (energy > cfg.silence_floor)
     return xp.stack([gate * xp.cos(psi), gate * xp.sin(psi), gate * xp.cos(2.0 * psi), gate * xp.sin(2.0 * psi)], -1)
 
 
@@ -314,8 +313,7 @@ def silence_gated(rows, energy, cfg: VQPAEConfig, xp=np):
     """``silence_gate``: rows (..., dim) with every channel but the loudness zeroed where the
     frame loudness ``energy`` (...,) is at or below ``cfg.silence_floor``. Same ``xp`` rule as
     ``beat_phase_features``."""
-    keep = xp.asarray(energy) > cfg.silence_floor
-    mask = xp.ones_like(rows) * (keep[..., None] if xp is np else keep[..., None].to(rows.dtype))
+    mask = xp.ones_like(rows) * (xp.asarray(energy) > cfg.silence_floor)[..., None]
     if cfg.with_energy:  # the loudness channel itself always passes
         mask[..., cfg.vq_dim + 4 * cfg.pae_channels] = 1.0
     return rows * mask

@@ -23,6 +23,8 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
+from core.engine import FPS
+
 
 @torch.no_grad()
 def noise_level_sweep(checkpoint, corpus_dir: str | Path, levels: Sequence[float] = (0.0, 0.3, 0.5, 0.7, 1.0),
@@ -50,7 +52,7 @@ def noise_level_sweep(checkpoint, corpus_dir: str | Path, levels: Sequence[float
     enc = make_encoder(encoder, b.music_checkpoint_dir)
     W = int(den.cfg.window)
     Hn = int(den.cfg.max_tokens) - W
-    n_max = int(round(seconds * 30))
+    n_max = int(round(seconds * FPS))
     clips = []
     for c in corpus_clips(corpus_dir, split)[:max_clips]:
         tr = load_track(c)
