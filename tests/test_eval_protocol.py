@@ -11,7 +11,7 @@ import pytest
 import soundfile as sf
 import torch
 
-from core.audio import SR
+from core.audio import HOP, SR
 from core.engine import Controls
 
 DZ = 8
@@ -296,6 +296,22 @@ def test_energy_profile_free_vs_teacher_forced(bundle, corpus):
     assert clean and all(torch.equal(s.x[0, p], z[first + p]) for p in clean if first + p >= 0)
 
 
+def test_energy_stream_is_in_music_time_like_generate(bundle, corpus):
+    """The diagnostic's curve starts at music frame 0, not with the start-up window's poses."""
+    from core.audio.sources import ArraySource
+    from core.eval.energy import _stream
+    from core.eval.protocol import corpus_clips, load_track, make_engine
+    from core.eval.streaming import mean_joint_speed
+    from core.generate import generate
+
+    ctl = Controls(encoder="librosa", window=4, seed=2)
+    audio = load_track(corpus_clips(corpus, "test")[0]).audio[: 60 * HOP]
+    speed, _ = _stream(bundle, audio, 60, ctl, None, 0)
+    frames, _ = generate(make_engine(bundle, ctl), [ArraySource(audio, name="a")], 2.0)
+    assert [f.index for f in frames] == list(range(60))
+    np.testing.assert_array_equal(speed, mean_joint_speed(np.stack([f.joints for f in frames]).astype(np.float64)))
+
+
 def test_latent_spread_and_roughness_tell_a_smooth_stream_from_noise():
     from core.eval.energy import latent_roughness, latent_spread
 
@@ -336,3 +352,4 @@ def test_noise_level_sweep_scores_the_vae_at_level_0_and_the_denoiser_above(bund
         noise_level_sweep(bundle, corpus, levels=(1.5,), encoder="librosa")
     with pytest.raises(ValueError, match="df_nope"):
         noise_level_sweep(bundle, corpus, encoder="nope")
+

@@ -63,7 +63,9 @@ def _stream(bundle, audio: np.ndarray, n: int, controls: Controls, latents: torc
     while len(frames) < n:
         if latents is not None:
             eng.sampler.force_history(latents, offset)
-        frames.extend(eng.tick())
+        # Music frames 0..n-1 only: the start-up window's poses (negative index) would shift
+        # every curve by the latency against the clip's own frames.
+        frames.extend(f for f in eng.tick() if 0 <= f.index < n)
     joints = np.stack([f.joints for f in frames[:n]]).astype(np.float64)
     return mean_joint_speed(joints), np.stack([f.latent for f in frames[:n]]).astype(np.float64)
 
