@@ -353,3 +353,37 @@ def test_noise_level_sweep_scores_the_vae_at_level_0_and_the_denoiser_above(bund
     with pytest.raises(ValueError, match="df_nope"):
         noise_level_sweep(bundle, corpus, encoder="nope")
 
+
+def test_stop_after_silence_times_the_dancer_the_vae_and_both_streams(bundle, tmp_path):
+    from core.eval.timing import STOP_MODES, stop_after_silence
+    from core.motion.io import Motion, save_motion
+
+    # one test clip: 5 s of music, a 2.5 s silence in which the dancer freezes, 1.5 s of music
+    root = make_corpus(tmp_path / "c", spec=(("train", 100, 4.0),))
+    a, beats = click_track(9.0, 120, seed=1, silence=(5.0, 7.5))
+    b = bouncing_motion(9 * FPS, beats, seed=1)
+    s0 = 5 * FPS
+    rot, rt = b.rotations.copy(), b.root.copy()
+    rot[s0:], rt[s0:] = rot[s0], rt[s0]
+    m = Motion(rotations=rot, root=rt, offsets=b.offsets, beats=beats, silence=np.array([[s0, int(7.5 * FPS)]]))
+    sf.write(root / "audio" / "s.wav", a, SR)
+    save_motion(root / "motion" / "s.npz", m)
+    index = json.loads((root / "index.json").read_text())
+    index["clips"].append({"id": "s", "motion": "motion/s.npz", "audio": "audio/s.wav", "split": "test",
+                           "style": "click", "seconds": 9.0})
+    (root / "index.json").write_text(json.dumps(index))
+
+    ctl = Controls(encoder="librosa", window=4)
+    r = stop_after_silence(bundle, root, split="test", controls=ctl, history_s=4.0)
+    assert r["n"] == 1 and set(r["within_1s"]) == set(STOP_MODES)
+    ev = r["events"][0]
+    assert ev["clip"] == "s" and ev["silence_frame"] == s0
+    # frozen from the silence on: still from the next frame (the speed is a backward difference)
+    assert ev["gt"] == pytest.approx(1 / FPS) and r["within_1s"]["gt"] == 1
+    for k in ("vae", "teacher_forced", "free"):
+        assert ev[k] is None or 0.0 <= ev[k] <= 2.0, k
+    assert stop_after_silence(bundle, root, split="test", controls=ctl, history_s=4.0) == r  # seeded
+    with pytest.raises(ValueError, match="no silence"):
+        stop_after_silence(bundle, root, split="test", controls=ctl, min_silence_s=3.0, history_s=4.0)
+    with pytest.raises(ValueError, match="min_music_s"):
+        stop_after_silence(bundle, root, split="test", controls=ctl, min_music_s=1.0)

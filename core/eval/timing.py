@@ -14,16 +14,32 @@ It tells three causes apart: the decoder (level 0 already shallow), the solver (
 numbers change with ``steps_per_unit``), and the network's continuation (they grow with k at
 any step count). Per-interval depth near the ground truth's with a low ``stop_on_beat``
 means the body stops, but off the beat.
+
+``stop_after_silence`` asks the same of the mute stop: at each silence of the corpus's own
+tracks, how soon the body comes to rest, four ways: the corpus dancer, the VAE's
+reconstruction, the FIFO stream continuing the clip's real history up to the silence
+(teacher-forced) and the free stream. The gap between the last two is exposure bias; the gap
+between the reconstruction and the teacher-forced stream is the denoiser's own reaction.
 """
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 import torch
 
-from core.engine import FPS
+from core.engine import FPS, Controls
+
+
+@torch.no_grad()
+def decoded_joints(bundle, z: torch.Tensor) -> np.ndarray:
+    """Sampler-space latents (T, Dz) -> joints (T, 22, 3) through the bundle's VAE decoder."""
+    from core.motion.rep272 import decode_272
+
+    f = bundle.decode_latent(z[None])[0].numpy().astype(np.float64)
+    return decode_272(bundle.normalizer.denormalize(f))["joints"].astype(np.float64)
 
 
 @torch.no_grad()
@@ -36,7 +52,6 @@ def noise_level_sweep(checkpoint, corpus_dir: str | Path, levels: Sequence[float
     from core.eval import metrics as M
     from core.eval.energy import gt_latents
     from core.eval.protocol import corpus_clips, load_track, resolve_bundle
-    from core.motion.rep272 import decode_272
 
     ks = [float(k) for k in levels]
     if not ks or min(ks) < 0.0 or max(ks) > 1.0:
@@ -64,10 +79,6 @@ def noise_level_sweep(checkpoint, corpus_dir: str | Path, levels: Sequence[float
     if not clips:
         raise ValueError(f"{corpus_dir}: no {split} clip is longer than the buffer ({Hn + W} frames)")
 
-    def joints(z: torch.Tensor) -> np.ndarray:
-        f = b.decode_latent(z[None])[0].numpy().astype(np.float64)
-        return decode_272(b.normalizer.denormalize(f))["joints"].astype(np.float64)
-
     g = torch.Generator().manual_seed(int(seed))
     rows = []
     for k in ks:
@@ -87,7 +98,7 @@ def noise_level_sweep(checkpoint, corpus_dir: str | Path, levels: Sequence[float
                         x[Hn:] -= v[Hn:] * (k / steps)
                         kk[Hn:] -= k / steps
                     out[s: s + W] = x[Hn:]
-            j = joints(out)
+            j = decoded_joints(b, out)
             beats = tr.beats[(tr.beats >= 0) & (tr.beats < len(j))]
             p, c = M.beat_speed_profile(j, beats)
             prof, n_prof = prof + p, n_prof + c
@@ -103,3 +114,75 @@ def noise_level_sweep(checkpoint, corpus_dir: str | Path, levels: Sequence[float
                      **M.stop_timing_summary(np.concatenate(offs), np.concatenate(deps))})
     return {"levels": rows, "clips": len(clips), "window": W, "history": Hn, "steps_per_unit": int(steps_per_unit),
             "seconds": float(seconds), "encoder": encoder}
+
+
+STOP_MODES = ("gt", "vae", "teacher_forced", "free")
+
+
+def stop_after_silence(checkpoint, corpus_dir: str | Path, split: str | Sequence[str] = ("test", "val"),
+                       controls: Controls | None = None, min_silence_s: float = 1.5, min_music_s: float = 3.0,
+                       history_s: float = 6.0, after_s: float = 2.0, max_events: int | None = None) -> dict[str, Any]:
+    """Seconds until the body rests after each silence of ``split``'s tracks (see the module doc).
+
+    Silences of at least ``min_silence_s`` with ``min_music_s`` of music before them (and no
+    other silence there) are used. Each stream plays the clip's audio from ``history_s`` before
+    the silence to ``after_s`` into it (or its end); "teacher_forced" overwrites every clean
+    buffer token before the silence with the clip's own latents. The stop is
+    ``core.eval.streaming.reaction_time``: speed below 10 % of the median over the 1.5 s before
+    the silence, held 0.25 s, each curve against its own level (None: not within the part).
+    Returns per-event values, ``within_1s`` (count per mode) and ``median_s`` (None counts as
+    never, so a median that is None means more than half never stopped)."""
+    from core.eval.energy import _stream, gt_latents
+    from core.eval.protocol import HOP, check_controls, corpus_clips, load_track, resolve_bundle
+    from core.eval.streaming import mean_joint_speed, reaction_time
+    from core.engine import default_controls
+
+    if min_silence_s <= 0 or min_music_s < 1.5 or history_s < min_music_s or after_s <= 0:
+        raise ValueError(f"need min_silence_s > 0, min_music_s >= 1.5 (the level's window) and history_s >= "
+                         f"min_music_s, after_s > 0; got {min_silence_s}, {min_music_s}, {history_s}, {after_s}")
+    b = resolve_bundle(checkpoint)
+    ctl = controls if controls is not None else default_controls(b)
+    check_controls(b, ctl)
+    pre, need, music, lvl_n = (int(round(x * FPS)) for x in (history_s, min_silence_s, min_music_s, 1.5))
+    events = []
+    for clip in corpus_clips(corpus_dir, split):
+        tr = load_track(clip)
+        T = min(len(tr.joints), len(tr.audio) // HOP)
+        for s0, s1 in tr.silence:
+            s0, s1 = int(s0), int(min(s1, T))
+            quiet_before = any(a < s0 and e > s0 - music for a, e in tr.silence if (a, e) != (s0, s1))
+            if s1 - s0 < need or s0 < music or quiet_before:
+                continue
+            events.append((clip, tr, s0, min(s1, s0 + int(round(after_s * FPS)))))
+    if max_events is not None:
+        events = events[:max_events]
+    if not events:
+        raise ValueError(f"{corpus_dir}: no silence of >= {min_silence_s} s after >= {min_music_s} s of music "
+                         f"in split {split}")
+
+    def stop(speed: np.ndarray, e: int) -> float | None:
+        level = float(np.median(speed[max(0, e - lvl_n):e]))
+        if not level > 0:
+            return None
+        f = reaction_time(speed, e, "stop", level=level)
+        return None if f is None else f / FPS
+
+    rows = []
+    for clip, tr, s0, end in events:
+        start = max(0, s0 - pre)
+        n, e = end - start, s0 - start
+        z = gt_latents(b, clip)
+        audio = tr.audio[start * HOP:end * HOP]
+        row: dict[str, Any] = {"clip": clip.id, "silence_frame": s0}
+        row["gt"] = stop(mean_joint_speed(np.asarray(tr.joints[start:end], np.float64)), e)
+        row["vae"] = stop(mean_joint_speed(decoded_joints(b, z[:end])[start:]), e)
+        row["teacher_forced"] = stop(_stream(b, audio, n, ctl, z[:s0], start)[0], e)
+        row["free"] = stop(_stream(b, audio, n, ctl, None, 0)[0], e)
+        rows.append(row)
+    within = {m: sum(1 for r in rows if r[m] is not None and r[m] <= 1.0) for m in STOP_MODES}
+    med = {}
+    for m in STOP_MODES:
+        v = float(np.median([np.inf if r[m] is None else r[m] for r in rows]))
+        med[m] = v if np.isfinite(v) else None
+    return {"events": rows, "n": len(rows), "within_1s": within, "median_s": med, "split": split,
+            "controls": dataclasses.asdict(ctl)}
