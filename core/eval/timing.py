@@ -150,7 +150,7 @@ def stop_after_silence(checkpoint, corpus_dir: str | Path, split: str | Sequence
         T = min(len(tr.joints), len(tr.audio) // HOP)
         for s0, s1 in tr.silence:
             s0, s1 = int(s0), int(min(s1, T))
-            quiet_before = any(a < s0 and e > s0 - music for a, e in tr.silence if (a, e) != (s0, s1))
+            quiet_before = any(q0 < s0 and q1 > s0 - music for q0, q1 in tr.silence)
             if s1 - s0 < need or s0 < music or quiet_before:
                 continue
             events.append((clip, tr, s0, min(s1, s0 + int(round(after_s * FPS)))))
