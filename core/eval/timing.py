@@ -167,15 +167,18 @@ def stop_after_silence(checkpoint, corpus_dir: str | Path, split: str | Sequence
         f = reaction_time(speed, e, "stop", level=level)
         return None if f is None else f / FPS
 
-    rows = []
+    rows, per_clip = [], {}
     for clip, tr, s0, end in events:
         start = max(0, s0 - pre)
         n, e = end - start, s0 - start
-        z = gt_latents(b, clip)
+        if clip.id not in per_clip:  # a clip's latents and their decoding, once (the decoder is causal)
+            z = gt_latents(b, clip)
+            per_clip[clip.id] = (z, decoded_joints(b, z))
+        z, vae_joints = per_clip[clip.id]
         audio = tr.audio[start * HOP:end * HOP]
         row: dict[str, Any] = {"clip": clip.id, "silence_frame": s0}
         row["gt"] = stop(mean_joint_speed(np.asarray(tr.joints[start:end], np.float64)), e)
-        row["vae"] = stop(mean_joint_speed(decoded_joints(b, z[:end])[start:]), e)
+        row["vae"] = stop(mean_joint_speed(vae_joints[start:end]), e)
         row["teacher_forced"] = stop(_stream(b, audio, n, ctl, z[:s0], start)[0], e)
         row["free"] = stop(_stream(b, audio, n, ctl, None, 0)[0], e)
         rows.append(row)
