@@ -71,6 +71,53 @@ def test_quick_report_writes_readme_results_and_figures(setup, capsys):
     assert "NaN" not in text and "Infinity" not in text
 
 
+def test_refresh_reruns_one_section_and_keeps_the_others(setup, tmp_path, capsys):
+    """--refresh responsiveness re-measures that section (here with more trials) and keeps the
+    ablation rows and the long session of the report already there, bit for bit; the README
+    names the refresh. A missing report, another checkpoint, or changed checkpoint files are
+    clear errors that leave the report as it was."""
+    import shutil
+
+    from discoforcing.cli import main
+
+    root, corpus, ckpt = setup
+    out = tmp_path / "rep"
+    base = ["eval", "report", "--checkpoint", str(ckpt), "--data", str(corpus), "--out", str(out), "--quick"]
+    assert main(["eval", "report", "--checkpoint", str(ckpt), "--data", str(corpus), "--out", str(tmp_path / "none"),
+                 "--quick", "--refresh", "responsiveness"]) == 2
+    assert "no report to refresh" in capsys.readouterr().err
+    assert main(base) == 0
+    capsys.readouterr()
+    before = json.loads((out / "results.json").read_text())
+    assert before["checkpoint_digest"] and before["responsiveness"]["n_trials"] == 1
+    assert main(base + ["--refresh", "responsiveness", "--trials", "2", "--json"]) == 0, capsys.readouterr().err
+    after = json.loads((out / "results.json").read_text())
+    assert after["responsiveness"]["n_trials"] == 2 and len(after["responsiveness"]["trials"]) == 2
+    assert after["settings"]["n_trials"] == 2
+    for kept in ("ablations", "long_horizon", "command", "created", "corpus", "machine", "runtime_s"):
+        assert after[kept] == before[kept], kept
+    (ref,) = after["refreshed"]
+    assert ref["sections"] == ["responsiveness"] and "--refresh responsiveness" in ref["command"]
+    readme = (out / "README.md").read_text()
+    assert "Responsiveness re-measured" in readme and ref["command"] in readme and before["command"] in readme
+    assert "over 2 scripted trials" in after["comparison"] or "2 scripted trials" in readme
+
+    other = shutil.copytree(ckpt, tmp_path / "ckpt2")
+    assert main(["eval", "report", "--checkpoint", str(other), "--data", str(corpus), "--out", str(out), "--quick",
+                 "--refresh", "responsiveness"]) == 2
+    assert "refresh it with the same --checkpoint" in capsys.readouterr().err
+    # the same path with other weights: the kept rows would no longer belong to it
+    moved = tmp_path / "moved"
+    shutil.copytree(out, moved)
+    res = json.loads((moved / "results.json").read_text())
+    res["checkpoint_digest"] = "0" * 16
+    (moved / "results.json").write_text(json.dumps(res))
+    assert main(["eval", "report", "--checkpoint", str(ckpt), "--data", str(corpus), "--out", str(moved), "--quick",
+                 "--refresh", "responsiveness"]) == 2
+    assert "changed since" in capsys.readouterr().err
+    assert json.loads((moved / "results.json").read_text()) == res
+
+
 def test_comparison_paragraph_states_the_measured_numbers():
     from core.eval.report import comparison_paragraph
 

@@ -10,11 +10,18 @@ script and the long-horizon session (``core.eval.protocol``), then writes into `
 
 ``quick=True`` is a smoke run (two clips of 1.5 s, one 5 s responsiveness trial, a 6 s
 "long" session) for tests; its numbers mean nothing.
+
+``refresh=("responsiveness",)`` (``--refresh``) re-runs only the named sections of the report
+already in ``out`` and keeps the others from its ``results.json``: the ablation rows may need
+checkpoints that no longer exist, and a section can be re-measured (say, with more trials)
+without them. The checkpoint's files must hash as they did when the report was made, and the
+README names each refresh with its own command and date.
 """
 from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import hashlib
 import json
 import os
 import platform
@@ -45,6 +52,23 @@ PAPER_FINEDANCE = {"DiscoForcing": {"fid_k": 23.84, "fid_g": 8.62, "fsr": 0.142,
 
 COLUMNS = (("fid_k", "FID<sub>k</sub>↓", 2), ("fid_g", "FID<sub>g</sub>↓", 2), ("div_k", "Div<sub>k</sub>→", 2),
            ("div_g", "Div<sub>g</sub>→", 2), ("bas", "BAS↑", 4), ("fsr", "FSR↓", 3), ("pfc", "PFC↓", 2))
+
+
+SECTIONS = ("ablations", "responsiveness", "long_horizon")
+# the settings each section is measured with (a refresh takes them anew; the rest stay the old run's)
+SECTION_SETTINGS = {"ablations": ("max_clips", "seconds_cap", "windows"), "responsiveness": ("n_trials", "script"),
+                    "long_horizon": ("minutes", "block_minutes", "switch_s")}
+
+
+def checkpoint_digest(checkpoint_dir: str | Path) -> str:
+    """sha1 of the files of a checkpoint directory (names and bytes, sorted): what a refresh
+    checks so that its sections and the kept ones measure the same weights."""
+    h = hashlib.sha1()
+    for f in sorted(Path(checkpoint_dir).iterdir()):
+        if f.is_file() and f.suffix in (".json", ".safetensors"):
+            h.update(f.name.encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -465,6 +489,10 @@ def write_readme(res: dict, out: Path) -> Path:
         "# DiscoForcing: streaming evaluation report",
         "",
         f"Generated {res['created']} by\n\n```\n{res['command']}\n```\n",
+        *[f"{', '.join(r['sections']).replace('_', ' ').capitalize()} re-measured {r['created']} by\n\n```\n{r['command']}\n```\n"
+          + f"(torch threads {r['machine']['threads']}, 1-min load average {_f(r['machine']['load_avg_start'], 1)} at the start, "
+          f"{r['runtime_s']['total'] / 60:.1f} min; the other sections are the first run's.)\n"
+          for r in res.get("refreshed", [])],
         f"Checkpoint `{res['checkpoint']}`; corpus `{res['corpus']['dir']}` (source: {res['corpus']['source']}, "
         f"{res['corpus']['n_test_used']} of {res['corpus']['n_test']} test clips with audio"
         + (f", each cut to {s['seconds_cap']:g} s" if s.get("seconds_cap") else "") + "); FID reference: the "
@@ -565,7 +593,7 @@ def write_readme(res: dict, out: Path) -> Path:
 
 
 # ----------------------------------------------------------------------------------- the report
-def default_command(checkpoint, data, out, quick, minutes, ablation_checkpoints, seed) -> str:
+def default_command(checkpoint, data, out, quick, minutes, ablation_checkpoints, seed, refresh=None) -> str:
     cmd = ["discoforcing", "eval", "report"]
     if checkpoint is not None:
         cmd += ["--checkpoint", str(checkpoint)]
@@ -578,6 +606,8 @@ def default_command(checkpoint, data, out, quick, minutes, ablation_checkpoints,
         cmd += ["--ablation-checkpoint", f"{k}={v}"]
     if seed:
         cmd += ["--seed", str(seed)]
+    for sec in refresh or ():
+        cmd += ["--refresh", sec]
     return shlex.join(cmd)
 
 
@@ -603,9 +633,12 @@ def run_report(checkpoint=None, data: str | Path = "data", out: str | Path = "do
                minutes: float | None = None, ablation_checkpoints: dict[str, Any] | None = None, seed: int = 0,
                controls: Controls | None = None, settings: ReportSettings | None = None,
                work_dir: str | Path | None = None, command: str | None = None, protocol: str | None = None,
-               threads: int | None = 1, verbose: bool = True) -> dict[str, Any]:
+               threads: int | None = 1, verbose: bool = True, refresh: Sequence[str] | None = None) -> dict[str, Any]:
     """Run everything and write the report into ``out``; returns the results dict (also in
     ``out/results.json``). ``minutes`` overrides the long-horizon length (default 30).
+
+    ``refresh``: names from ``SECTIONS``; re-run only those, with ``settings``' values for them,
+    and keep the rest of the report already in ``out`` (see the module doc).
 
     ``threads``: torch threads for the run (default 1; None keeps torch's setting). On a shared
     2-core machine two threads that must meet at every op wait for each other: a tiny model's
@@ -619,13 +652,61 @@ def run_report(checkpoint=None, data: str | Path = "data", out: str | Path = "do
         torch.set_num_threads(int(threads))
     try:
         return _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, seed, controls, settings,
-                           work_dir, command, protocol, verbose)
+                           work_dir, command, protocol, verbose, refresh)
     finally:
         torch.set_num_threads(old_threads)
 
 
+def _checkpoint_dir(checkpoint) -> Path | None:
+    from core.model.bundle import DEFAULT_CHECKPOINT_DIR
+
+    if checkpoint is None:
+        return DEFAULT_CHECKPOINT_DIR
+    if hasattr(checkpoint, "vae"):  # a Bundle
+        return Path(checkpoint.checkpoint_dir) if checkpoint.checkpoint_dir is not None else None
+    return Path(checkpoint)
+
+
+def _previous_report(out: Path, refresh: Sequence[str], checkpoint, quick: bool, digest: str | None) -> dict[str, Any]:
+    """The results.json a refresh keeps its other sections from, after checking that it is a
+    report of the same checkpoint (same files) and kind (quick or not)."""
+    bad = [x for x in refresh if x not in SECTIONS]
+    if bad or not refresh:
+        raise ValueError(f"refresh: unknown or no section(s) {bad or list(refresh)}; choose from {', '.join(SECTIONS)}")
+    path = out / "results.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no report to refresh (run `discoforcing eval report` without --refresh first)")
+    try:
+        prev = json.loads(path.read_text())
+        missing = [k for k in ("checkpoint", "settings", "ablations", "corpus", "command", "created") if k not in prev]
+    except (json.JSONDecodeError, TypeError) as e:
+        raise ValueError(f"{path}: not a report's results.json ({e})") from None
+    if missing:
+        raise ValueError(f"{path}: not a report's results.json (no {', '.join(missing)})")
+    if prev["checkpoint"] != P.checkpoint_name(checkpoint):
+        raise ValueError(f"{path} reports checkpoint {prev['checkpoint']!r}, not {P.checkpoint_name(checkpoint)!r}: "
+                         "refresh it with the same --checkpoint, or make a new report")
+    if bool(prev.get("quick")) != bool(quick):
+        raise ValueError(f"{path} is {'a' if prev.get('quick') else 'not a'} --quick report: refresh it the same way")
+    old = prev.get("checkpoint_digest")
+    if old is not None and digest is not None and old != digest:
+        raise ValueError(f"the files of {prev['checkpoint']!r} changed since {path} was made ({old} -> {digest}): "
+                         "its kept sections would measure other weights; make a new report")
+    return prev
+
+
+def _settings_from(d: dict) -> ReportSettings:
+    known = {f.name for f in dataclasses.fields(ReportSettings)}
+    d = {k: v for k, v in d.items() if k in known}
+    if isinstance(d.get("script"), dict):
+        d["script"] = P.Script(**d["script"])
+    if d.get("windows") is not None:
+        d["windows"] = tuple(d["windows"])
+    return ReportSettings(**d)
+
+
 def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, seed, controls, settings, work_dir,
-                command, protocol, verbose) -> dict[str, Any]:
+                command, protocol, verbose, refresh=None) -> dict[str, Any]:
     from core.eval.ablations import base_controls, run_ablations
 
     t_start = time.perf_counter()
@@ -639,64 +720,88 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
     index = P.read_index(data)
     test = P.corpus_clips(data, "test")  # clear errors before any model is loaded
     out = Path(out)
+    ck_dir = _checkpoint_dir(checkpoint)
+    digest = checkpoint_digest(ck_dir) if ck_dir is not None and ck_dir.is_dir() else None
+    prev = _previous_report(out, refresh, checkpoint, quick, digest) if refresh is not None else None
+    todo = set(SECTIONS) if prev is None else set(refresh)
+    if prev is not None:  # kept sections keep the settings they were measured with
+        kept = _settings_from(prev["settings"])
+        st = dataclasses.replace(kept, **{k: getattr(st, k) for sec in todo for k in SECTION_SETTINGS[sec]})
     out.mkdir(parents=True, exist_ok=True)
     work = Path(work_dir) if work_dir is not None else Path(tempfile.mkdtemp(prefix="discoforcing-report-"))
     bundle = P.resolve_bundle(checkpoint)
     extra = {k: P.resolve_bundle(v) for k, v in (ablation_checkpoints or {}).items()}
     base = base_controls(bundle, controls)
     times: dict[str, float] = {}
+    figs = dict(prev.get("figures") or {}) if prev is not None else {}
 
-    t = time.perf_counter()
-    abl = run_ablations({"main": bundle, **extra}, data, work, controls=base, max_clips=st.max_clips,
-                        seconds_cap=st.seconds_cap, seed=seed, windows=st.windows, protocol=protocol,
-                        verbose=verbose)
-    times["protocol_and_ablations"] = time.perf_counter() - t
+    if "ablations" in todo:
+        t = time.perf_counter()
+        abl = run_ablations({"main": bundle, **extra}, data, work, controls=base, max_clips=st.max_clips,
+                            seconds_cap=st.seconds_cap, seed=seed, windows=st.windows, protocol=protocol,
+                            verbose=verbose)
+        times["protocol_and_ablations"] = time.perf_counter() - t
+        p = plot_latency_vs_steps(abl["rows"], out / "latency_vs_steps.png")
+        if p:
+            figs["latency_vs_steps"] = p.name
+    else:
+        abl = prev["ablations"]
 
-    t = time.perf_counter()
-    resp = P.responsiveness(bundle, data, base, n_trials=st.n_trials, seed=seed, script=st.script,
-                            return_joints=True, verbose=verbose)
-    times["responsiveness"] = time.perf_counter() - t
-    joints0 = resp.pop("joints")[0]
+    if "responsiveness" in todo:
+        t = time.perf_counter()
+        resp = P.responsiveness(bundle, data, base, n_trials=st.n_trials, seed=seed, script=st.script,
+                                return_joints=True, verbose=verbose)
+        times["responsiveness"] = time.perf_counter() - t
+        joints0 = resp.pop("joints")[0]
+        figs["reaction_curves"] = plot_reaction_curves(resp, out / "reaction_curves.png").name
+        figs["transition_poses"] = plot_pose_strips(joints0, resp["events_frames"], out / "transition_poses.png").name
+    else:
+        resp = prev.get("responsiveness")
 
-    t = time.perf_counter()
-    lh = P.long_horizon(bundle, data, minutes=st.minutes, block_minutes=st.block_minutes, switch_s=st.switch_s,
-                        controls=base, seed=seed, verbose=verbose)
-    times["long_horizon"] = time.perf_counter() - t
-
-    t = time.perf_counter()
-    figs = {}
-    p = plot_latency_vs_steps(abl["rows"], out / "latency_vs_steps.png")
-    if p:
-        figs["latency_vs_steps"] = p.name
-    figs["reaction_curves"] = plot_reaction_curves(resp, out / "reaction_curves.png").name
-    figs["transition_poses"] = plot_pose_strips(joints0, resp["events_frames"], out / "transition_poses.png").name
-    figs["long_horizon"] = plot_long_horizon(lh, out / "long_horizon.png").name
-    times["figures"] = time.perf_counter() - t
+    if "long_horizon" in todo:
+        t = time.perf_counter()
+        lh = P.long_horizon(bundle, data, minutes=st.minutes, block_minutes=st.block_minutes, switch_s=st.switch_s,
+                            controls=base, seed=seed, verbose=verbose)
+        times["long_horizon"] = time.perf_counter() - t
+        figs["long_horizon"] = plot_long_horizon(lh, out / "long_horizon.png").name
+    else:
+        lh = prev.get("long_horizon")
 
     import torch
 
-    ref_n = len(list(Path(abl["reference_dir"]).glob("*.npz")))
-    res: dict[str, Any] = {
-        "command": command or default_command(checkpoint if not hasattr(checkpoint, "vae") else None, data, out,
-                                              quick, st.minutes, {k: str(v) for k, v in (ablation_checkpoints or {}).items()}, seed),
-        "created": _dt.datetime.now().isoformat(timespec="seconds"),
-        "quick": bool(quick),
-        "checkpoint": P.checkpoint_name(checkpoint),
-        "ablation_checkpoints": {k: P.checkpoint_name(v) for k, v in (ablation_checkpoints or {}).items()},
-        "corpus": {"dir": str(data), "source": index.get("source", "?"), "n_test": len(test),
-                   "n_test_used": min(len(test), st.max_clips or len(test)), "n_reference": ref_n},
-        "settings": _jsonable(dataclasses.asdict(st)), "seed": seed, "controls": dataclasses.asdict(base),
-        "machine": {"cores": os.cpu_count(), "threads": torch.get_num_threads(), "device": "cpu",
-                    "load_avg_start": load_start, "load_avg_end": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
-                    "cpu": platform.processor() or platform.machine(), "python": platform.python_version(),
-                    "torch": torch.__version__},
-        "work_dir": str(work),
-        "ablations": abl, "responsiveness": resp, "long_horizon": lh, "figures": figs,
-        "paper": {"aist_ablation": PAPER_AIST_ABLATION, "finedance": PAPER_FINEDANCE},
-    }
+    now = _dt.datetime.now().isoformat(timespec="seconds")
+    machine = {"cores": os.cpu_count(), "threads": torch.get_num_threads(), "device": "cpu",
+               "load_avg_start": load_start, "load_avg_end": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+               "cpu": platform.processor() or platform.machine(), "python": platform.python_version(),
+               "torch": torch.__version__}
+    this_command = command or default_command(checkpoint if not hasattr(checkpoint, "vae") else None, data, out,
+                                              quick, st.minutes, {k: str(v) for k, v in (ablation_checkpoints or {}).items()},
+                                              seed, refresh)
+    if prev is None:
+        ref_n = len(list(Path(abl["reference_dir"]).glob("*.npz")))
+        res: dict[str, Any] = {
+            "command": this_command, "created": now, "quick": bool(quick),
+            "checkpoint": P.checkpoint_name(checkpoint), "checkpoint_digest": digest,
+            "ablation_checkpoints": {k: P.checkpoint_name(v) for k, v in (ablation_checkpoints or {}).items()},
+            "corpus": {"dir": str(data), "source": index.get("source", "?"), "n_test": len(test),
+                       "n_test_used": min(len(test), st.max_clips or len(test)), "n_reference": ref_n},
+            "seed": seed, "controls": dataclasses.asdict(base), "machine": machine, "work_dir": str(work),
+            "paper": {"aist_ablation": PAPER_AIST_ABLATION, "finedance": PAPER_FINEDANCE},
+        }
+    else:
+        res = dict(prev)
+        res.setdefault("checkpoint_digest", digest)
+        res["refreshed"] = list(prev.get("refreshed", [])) + [
+            {"sections": [x for x in SECTIONS if x in todo], "command": this_command, "created": now,
+             "seed": seed, "controls": dataclasses.asdict(base), "machine": machine}]
+    res.update({"settings": _jsonable(dataclasses.asdict(st)), "ablations": abl, "responsiveness": resp,
+                "long_horizon": lh, "figures": figs})
     res["comparison"] = comparison_paragraph(abl["rows"], resp, lh, str(index.get("source", "?")), res["corpus"]["n_test_used"])
     times["total"] = time.perf_counter() - t_start
-    res["runtime_s"] = times
+    if prev is None:
+        res["runtime_s"] = times
+    else:
+        res["refreshed"][-1]["runtime_s"] = times
     res = _jsonable(res)
     write_readme(res, out)
     (out / "results.json").write_text(json.dumps(res, indent=1))

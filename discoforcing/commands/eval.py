@@ -66,6 +66,10 @@ def register(subparsers) -> None:
     g.add_argument("--threads", type=int, default=1,
                    help="[protocol, report] torch threads (default 1: stable per-stream tick times on a shared machine)")
     g.add_argument("--work", default=None, help="[report] folder for the generated clips (default: a new temp dir)")
+    g.add_argument("--refresh", action="append", default=None, metavar="SECTION",
+                   choices=("ablations", "responsiveness", "long_horizon"),
+                   help="[report] re-run only this section of the report already in --out, keep the others from its "
+                        "results.json (repeatable; the checkpoint's files must be unchanged)")
     g.add_argument("--seconds", type=float, default=40.0, help="[energy] seconds of each clip to stream (default 40)")
     g.add_argument("--offset", type=float, default=0.0, help="[energy] start this many seconds into each clip")
     g.add_argument("--seeds", type=int, default=2, help="[energy] streams per clip and mode (seeds seed..seed+N-1)")
@@ -115,6 +119,8 @@ def _report_command(args: argparse.Namespace) -> str:
         cmd += ["--threads", str(args.threads)]
     if args.quick:
         cmd.append("--quick")
+    for sec in args.refresh or ():
+        cmd += ["--refresh", sec]
     for pair in args.ablation_checkpoint:
         cmd += ["--ablation-checkpoint", pair]
     return shlex.join(cmd)
@@ -142,9 +148,10 @@ def handler(args: argparse.Namespace) -> int:
         res = run_report(args.checkpoint, args.data, args.out, quick=args.quick, minutes=args.minutes,
                          ablation_checkpoints=_pairs(args.ablation_checkpoint), seed=args.seed,
                          controls=_controls(args), settings=st, work_dir=args.work, command=command,
-                         protocol=args.protocol, threads=args.threads)
+                         protocol=args.protocol, threads=args.threads, refresh=args.refresh)
         summary = {"readme": f"{args.out}/README.md", "results": f"{args.out}/results.json",
-                   "figures": res["figures"], "runtime_s": res["runtime_s"], "work_dir": res["work_dir"],
+                   "figures": res["figures"],
+                   "runtime_s": res["refreshed"][-1]["runtime_s"] if args.refresh else res["runtime_s"], "work_dir": res["work_dir"],
                    "rows": {f"{r['group']}/{r['setting']}": {k: r.get(k) for k in ("fid_k", "fid_g", "bas", "fsr", "tick_ms_p50")}
                             for r in res["ablations"]["rows"]}}
         emit(summary, args.json)
