@@ -728,7 +728,7 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
         kept = _settings_from(prev["settings"])
         st = dataclasses.replace(kept, **{k: getattr(st, k) for sec in todo for k in SECTION_SETTINGS[sec]})
     out.mkdir(parents=True, exist_ok=True)
-    work = Path(work_dir) if work_dir is not None else Path(tempfile.mkdtemp(prefix="discoforcing-report-"))
+    work = Path(work_dir) if work_dir is not None else None  # the ablations' clips; a temp dir unless given
     bundle = P.resolve_bundle(checkpoint)
     extra = {k: P.resolve_bundle(v) for k, v in (ablation_checkpoints or {}).items()}
     base = base_controls(bundle, controls)
@@ -737,6 +737,7 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
 
     if "ablations" in todo:
         t = time.perf_counter()
+        work = work or Path(tempfile.mkdtemp(prefix="discoforcing-report-"))
         abl = run_ablations({"main": bundle, **extra}, data, work, controls=base, max_clips=st.max_clips,
                             seconds_cap=st.seconds_cap, seed=seed, windows=st.windows, protocol=protocol,
                             verbose=verbose)
