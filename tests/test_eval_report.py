@@ -111,6 +111,7 @@ def test_refresh_reruns_one_section_and_keeps_the_others(setup, tmp_path, capsys
     shutil.copytree(out, moved)
     res = json.loads((moved / "results.json").read_text())
     res["checkpoint_digest"] = "0" * 16
+    res["refreshed"][-1]["checkpoint_digest"] = "0" * 16  # the newest digest on record is what is checked
     (moved / "results.json").write_text(json.dumps(res))
     assert main(["eval", "report", "--checkpoint", str(ckpt), "--data", str(corpus), "--out", str(moved), "--quick",
                  "--refresh", "responsiveness"]) == 2

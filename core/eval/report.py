@@ -688,7 +688,9 @@ def _previous_report(out: Path, refresh: Sequence[str], checkpoint, quick: bool,
                          "refresh it with the same --checkpoint, or make a new report")
     if bool(prev.get("quick")) != bool(quick):
         raise ValueError(f"{path} is {'a' if prev.get('quick') else 'not a'} --quick report: refresh it the same way")
-    old = prev.get("checkpoint_digest")
+    # the newest digest on record: a refresh of a report made before digests were kept records its own
+    old = next((r.get("checkpoint_digest") for r in reversed(prev.get("refreshed", [])) if r.get("checkpoint_digest")),
+               prev.get("checkpoint_digest"))
     if old is not None and digest is not None and old != digest:
         raise ValueError(f"the files of {prev['checkpoint']!r} changed since {path} was made ({old} -> {digest}): "
                          "its kept sections would measure other weights; make a new report")
@@ -791,10 +793,13 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
         }
     else:
         res = dict(prev)
-        res.setdefault("checkpoint_digest", digest)
         res["refreshed"] = list(prev.get("refreshed", [])) + [
             {"sections": [x for x in SECTIONS if x in todo], "command": this_command, "created": now,
-             "seed": seed, "controls": dataclasses.asdict(base), "machine": machine}]
+             "checkpoint_digest": digest, "seed": seed, "controls": dataclasses.asdict(base), "machine": machine}]
+        if "ablations" in todo:  # the rows' clips, and the corpus they were scored on, are the new run's
+            res["work_dir"] = str(work)
+            res["corpus"] = {**prev["corpus"], "n_test_used": min(len(test), st.max_clips or len(test)),
+                             "n_reference": len(list(Path(abl["reference_dir"]).glob("*.npz")))}
     res.update({"settings": _jsonable(dataclasses.asdict(st)), "ablations": abl, "responsiveness": resp,
                 "long_horizon": lh, "figures": figs})
     res["comparison"] = comparison_paragraph(abl["rows"], resp, lh, str(index.get("source", "?")), res["corpus"]["n_test_used"])
