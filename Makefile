@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 # The CPU wheel. A GPU user: make TORCH="torch==2.13.0 --index-url <PyTorch's CUDA wheel index>"
 TORCH ?= torch==2.13.0
-PYTEST_ARGS ?=
+PYTEST_ARGS ?= --durations=15
 
 .PHONY: studio test test-all install clean-venv checkpoint system-deps
 

@@ -89,7 +89,7 @@ class VQPAEConfig:
     # (loudness at or below ``silence_floor``; digital silence is -1.5), which a mute shows
     # at once where A_0 needs the PAE window (~4 s) to decay. An experiment, off in the shipped
     # preset: at the full recipe it gave BAS 0.481 against 0.478 for a retrain without it
-    # (docs/training/experiments/bas_diagnosis.json).
+    # (docs/experiments/data/bas_diagnosis.json).
     beat_phase: bool = False
     beat_phase_amp: float = 0.0
     # Silence gate: on a frame whose loudness is at or below ``silence_floor`` every channel of
@@ -98,7 +98,7 @@ class VQPAEConfig:
     # goes on looking like music for seconds; gated, every silent frame is one fixed row that
     # the denoiser can tie to standing still. Per-frame, so causal. An experiment, off in the
     # preset: learned by the rollout fine-tune it made the stop after a mute slower (within 1 s
-    # in 1 of 12 trials against 6 of 12; docs/training/experiments/mute_stop_experiments.json).
+    # in 1 of 12 trials against 6 of 12; docs/experiments/data/mute_stop_experiments.json).
     silence_gate: bool = False
     silence_floor: float = -1.45  # loudness of a silent frame, for beat_phase and silence_gate
     # Beat anchoring (training only; inference is unchanged): weight of an auxiliary loss that

@@ -10,7 +10,7 @@ beat at most tempi, and free-running the small model drifts towards the mean lat
 short motion primitive whose frames are denoised together, and the sampler runs once per R
 frames. The price is latency: a token is emitted ``window`` solver steps after its last music
 frame, so the engine delays output by ``window * R`` frames (``Engine.latency_frames``).
-Measured (README, ``docs/training/experiments``): R = 4 drifts just as much, jolts at the token
+Measured (``docs/experiments/motion-primitives.md``): R = 4 drifts just as much, jolts at the token
 rate and scores a lower BAS, so the shipped model keeps R = 1.
 
 These helpers are the one place the stacking is defined; training (``core.train.train``), the
