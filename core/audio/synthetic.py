@@ -1,7 +1,7 @@
 """Small synthetic rhythm tracks (clicks, kicks, hats, tones) with known beats, for tests.
 
 Stand-in until the corpus synthesizer (``core.data.synth``) lands: ``click_track`` makes
-one signal, ``write_click_corpus`` a tiny corpus directory in the CONVENTIONS layout
+one signal, ``write_click_corpus`` a tiny corpus directory in the corpus layout of CONTRIBUTING.md
 (index.json + audio WAVs + per-clip ``.npz``). Those ``.npz`` hold only ``beats``,
 ``downbeats`` and ``tempo`` (no motion): enough for music training and the rhythm probe.
 """

@@ -1,4 +1,4 @@
-"""Reading a corpus directory's ``index.json`` (the clip format of docs/CONVENTIONS.md)."""
+"""Reading a corpus directory's ``index.json`` (the clip format of CONTRIBUTING.md)."""
 from __future__ import annotations
 
 import json
