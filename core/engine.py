@@ -42,7 +42,7 @@ FPS = 30
 class Controls:
     """Live controls. Swapped whole; the engine reads one snapshot per tick."""
 
-    guidance: float = 1.0  # omega; swept 0.75-3 on the shipped model: only 1 re-aligns after every tempo switch (README)
+    guidance: float = 1.0  # omega; swept 0.75-3 on the shipped model: only 1 re-aligns after every tempo switch (docs/experiments/guidance-sweep.md)
     l_ctx: int = 8
     l_hist: int = 8
     window: int = 10

@@ -23,7 +23,7 @@ HOP = 735
 
 PathOrBytes = Union[str, os.PathLike, bytes, bytearray, memoryview, BinaryIO]
 
-# Rates we accept: the brief asks for 8-96 kHz; be a little generous on both sides, but a
+# Rates we accept: 8-96 kHz is what recordings use; be a little generous on both sides, but a
 # rate of a few Hz is a broken header, not audio.
 MIN_RATE = 4000
 MAX_RATE = 384000

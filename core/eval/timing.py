@@ -1,6 +1,6 @@
 """Where the beat is lost: the denoiser continuing real motion from each noise level.
 
-A diagnostic for the low BAS (README, "Why BAS is low"). Per test clip, the clip's own VAE
+A diagnostic for the low BAS (docs/experiments/bas.md). Per test clip, the clip's own VAE
 latents are cut into blocks of the denoiser's window; each block is noised to level k
 (x^k = (1 - k) x0 + k eps, every token of the block alike), put behind the clip's real clean
 history (the rest of the buffer), and integrated back to k = 0 with the conditional velocity

@@ -25,7 +25,7 @@ x0_hat = c_skip x + c_out F with c_skip = s^2 (1-k) / D, c_out = s k / sqrt(D). 
 (x0_hat ~ x, as v-prediction) at low noise and x0-prediction at k = 1, and the velocity loss
 weighs F's error by s^2 / D, near uniform over k (x0-prediction weighs it by 1/k^2). Why: the
 x0 model's free-running stream calms towards the mean latent, the v model keeps its energy
-but slides; this sits between the two (README, "What does not work yet").
+but slides; this sits between the two (measured: docs/experiments/edm.md).
 The loss is the squared velocity error on tokens with k_t > 0 only.
 
 ``intensity=True``: cond_t also carries the DANCE INTENSITY e_t (m/s, the mean joint speed of
@@ -34,7 +34,7 @@ from the music, causally: a ridge map (fitted on the training corpus, ``fit_inte
 the standardized features averaged over the token's last ``intensity_pool`` tokens in the
 buffer. Why: free-running, the small model's own slightly calm history pulls it calmer
 (exposure bias; ``core.eval.energy``), and nothing in c_t says how much to move; e_t does.
-Measured (README): the network does follow a held e_t, but the music predicts e_t poorly, so
+Measured (docs/experiments/intensity.md): the network does follow a held e_t, but the music predicts e_t poorly, so
 with the predicted one the free-running speed does not rise; opt-in, not shipped. The null
 condition drops e_t with the music (it is a function of the music at inference).
 """

@@ -12,11 +12,11 @@ window at the same music frames.
 The corpus window does not continue a history that has drifted, so it is moved to start
 where the history ends, ``z_t + (h_last - z_last) * decay^(t+1)``: the target has the corpus's
 dynamics from the history's last token on, and the offset to the corpus fades over the window
-(scratch runs, all test clips x 20 s against the test split: FID_g 386 without it, 28 with
+(experiment runs, all test clips x 20 s against the test split: FID_g 386 without it, 28 with
 it, the shipped model 283). The loss covers the window only; the history is the
 model's, not a target.
 
-Measured (README): on an x0-prediction model the free-running stream gets back to the corpus's
+Measured (docs/experiments/x0-vs-v.md): on an x0-prediction model the free-running stream gets back to the corpus's
 joint speed, but its motion is kinetically less real (FID_k several times higher, mean joint
 acceleration ~2x the corpus's). On a v-prediction model, which keeps its energy but slides and
 keeps moving in a mute, it stops both and keeps the body's kinetics (acceleration 1.08x the

@@ -95,14 +95,14 @@ PRESETS: dict[str, Preset] = {
                                             p_event_crop=0.25, val_every=1000, ckpt_every=500, time_budget_s=600)},
         rollout=RolloutConfig(),
         # v-prediction + the rollout fine-tune for the shipped encoder: the pair keeps the corpus's
-        # energy free-running and stands still in a mute (README, "How good is it"). The librosa
+        # energy free-running and stands still in a mute (docs/experiments/x0-vs-v.md). The librosa
         # baseline has no rollout stage, and a v-model without one slides, so it stays x0.
         df_prediction={"vqpae": "v"},
     ),
 }
 # Motion-primitive tokens (core.model.primitives): the default recipe with one diffusion token per
 # 4 frames, so the 28-token buffer holds 3.7 s; window 6 by default (latency 6 x 4 = 24 frames),
-# trained on windows of 4-10 tokens. Measured against the default (README): calmer, worse BAS; not shipped.
+# trained on windows of 4-10 tokens. Measured against the default (docs/experiments/motion-primitives.md): calmer, worse BAS; not shipped.
 PRESETS["primitive4"] = replace(
     PRESETS["default"], df=replace(PRESETS["default"].df, frames_per_token=4, window=6),
     schedule=replace(PRESETS["default"].schedule, window=(4, 10)), rollout_train={}, df_prediction={})

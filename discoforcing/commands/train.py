@@ -1,7 +1,8 @@
 """``discoforcing train vae|music|df|rollout|ar|all``: train the models (resumes from --out).
 
 ``rollout`` fine-tunes the trained ``df_<encoder>`` in --out on its own streamed history
-(core.train.rollout); it is not part of ``all`` (README: what it does and does not fix)."""
+(core.train.rollout); ``all`` runs it for the shipped encoder (docs/experiments/x0-vs-v.md:
+what it does and does not fix)."""
 from __future__ import annotations
 
 import argparse
