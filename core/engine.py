@@ -35,7 +35,7 @@ from core.motion.smoothing import OneEuroPose
 from core.motion.skeleton import REST_OFFSETS
 from core.sampling.fifo import SamplerParams, StreamingSampler
 
-FPS = 30
+from core.timebase import FPS
 
 
 @dataclass(frozen=True)

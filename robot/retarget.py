@@ -30,6 +30,7 @@ import mujoco
 import numpy as np
 
 from core.motion.skeleton import FOOT_JOINTS, PARENTS, rest_joints
+from core.timebase import FPS
 from robot.frames import C_YUP_TO_ZUP, C_ZUP_TO_YUP
 from robot.model import G1, NQ, load_g1, tpose_qpos
 
@@ -62,7 +63,7 @@ ROBOT_SHOULDER = {16: "left_shoulder_roll_link", 17: "right_shoulder_roll_link"}
 class RetargetConfig:
     """Knobs of the retargeter (defaults are the measured ones)."""
 
-    fps: float = 30.0
+    fps: float = float(FPS)
     iterations: int = 2  # IK iterations per frame, warm-started
     init_iterations: int = 30  # on the first frame / after reset (no velocity limit)
     damping: float = 1e-2  # LM damping on all dofs

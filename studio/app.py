@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from core.timebase import FPS
 from studio.audio import SR, file_source, input_device_reason, is_paused, mic_source
 from studio.audio_out import open_output
 from studio.demo import DemoRunner, pick_tracks, script
@@ -35,7 +36,7 @@ from studio.tracks import Track, TrackList, demo_tracks
 from studio.uploads import UploadError, accept_upload, studio_dir
 
 HISTORY = 300  # frames kept for the plots (10 s at 30 Hz)
-BUDGET_MS = 1000.0 / 30.0
+BUDGET_MS = 1000.0 / FPS
 
 
 @dataclass(frozen=True)
@@ -287,7 +288,7 @@ class Studio:
             else:
                 n = self.recorder.stop()
                 g.record.label = "Record"
-                g.record_note.content = f"Recorded {n} frames ({n / 30:.1f} s)."
+                g.record_note.content = f"Recorded {n} frames ({n / FPS:.1f} s)."
                 g.download_npz.disabled = n == 0
                 g.download_bvh.disabled = n == 0
                 g.download_robot.disabled = n == 0 or not self.robot.available
@@ -377,7 +378,7 @@ class Studio:
         ticks = [r[3] for r in hist[-90:]]
         p50 = float(np.median(ticks)) if ticks else 0.0
         lines = [
-            f"**Engine latency** {getattr(self.source, 'latency_frames', round(lat * 30))} frames = {lat * 1e3:.0f} ms",
+            f"**Engine latency** {getattr(self.source, 'latency_frames', round(lat * FPS))} frames = {lat * 1e3:.0f} ms",
             f"**A/V delay** {delay * 1e3:.0f} ms" + ("" if self.output.available else " (no sound device)"),
             f"**Tick** {p50:.1f} ms p50 / {BUDGET_MS:.1f} ms budget · **fps** {fps:.0f}",
         ]

@@ -13,9 +13,9 @@ import torch
 
 from core.audio import HOP, SR
 from core.engine import Controls
+from core.timebase import FPS
 
 DZ = 8
-FPS = 30
 
 
 # ----------------------------------------------------------------------------------- fixtures

@@ -20,7 +20,7 @@ from core.audio.program import AudioProgram, ProgramEvent
 from core.audio.clock import AudioClock, DeviceClock, MonotonicClock, VirtualClock, frame_of
 from core.audio.encoder import EncoderStream, MusicEncoder, make_encoder
 
-FPS = SR // HOP
+from core.timebase import FPS
 
 __all__ = [
     "SR", "HOP", "FPS", "AudioError", "AudioClipWarning", "AudioDeviceError", "AudioStream", "Resampler",

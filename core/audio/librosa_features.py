@@ -37,7 +37,7 @@ N_MELS = 64
 N_MFCC = 20
 N_CHROMA = 12
 DIM = 3 + N_MFCC + N_CHROMA + 3
-FPS = SR // HOP  # 30
+from core.timebase import FPS
 HISTORY = 8 * FPS  # frames of onset envelope the tempo estimate looks back on
 BPM_MIN, BPM_MAX = 60.0, 200.0
 _DB_FLOOR = -100.0  # 10*log10(1e-10): what silence maps to

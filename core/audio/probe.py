@@ -28,7 +28,7 @@ import numpy as np
 
 from core.audio.io import HOP, SR, load_audio
 
-FPS = SR // HOP
+from core.timebase import FPS
 
 
 def beat_targets(beats: np.ndarray, T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -15,7 +15,7 @@ import soundfile as sf
 
 from core.audio.io import HOP, SR
 
-FPS = SR // HOP
+from core.timebase import FPS
 
 
 def click_track(bpm: float, seconds: float, seed: int = 0, offset: float | None = None,

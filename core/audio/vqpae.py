@@ -48,7 +48,7 @@ import torch.nn.functional as F
 
 from core.audio.io import HOP, SR
 
-FPS = SR // HOP
+from core.timebase import FPS
 CONFIG_NAME = "music.json"
 WEIGHTS_NAME = "music.safetensors"
 

@@ -41,11 +41,13 @@ from typing import Any, Callable
 
 import numpy as np
 
+from core.audio.io import SR
 from core.motion.canonical import canonicalize
 from core.motion.io import Motion, save_motion
 from core.motion.rotations import axis_angle_to_matrix, sixd_to_matrix
 from core.motion.skeleton import NUM_JOINTS, REST_OFFSETS
 from core.motion.smpl import SMPLModelError, restricted_load
+from core.timebase import FPS
 
 AIST_FPS = 60
 AIST_GENRES = {
@@ -89,7 +91,7 @@ def _write_clip(out: Path, clip_id: str, rotations: np.ndarray, root: np.ndarray
 
 
 def _finish(out: Path, source: str, clips: list[dict], report: dict[str, Any]) -> dict[str, Any]:
-    index = {"version": 1, "fps": 30, "sr": 22050, "source": source, "clips": clips}
+    index = {"version": 1, "fps": FPS, "sr": SR, "source": source, "clips": clips}
     out.mkdir(parents=True, exist_ok=True)
     (out / "index.json").write_text(json.dumps(index, indent=1))
     report["clips"] = len(clips)
@@ -213,7 +215,7 @@ def import_aist(src: str | Path, out: str | Path) -> dict[str, Any]:
                 "split": split_of[name], "offsets": "REST_OFFSETS"}
         npz, m = _write_clip(out, name, rot, root, 30, audio, meta)
         return {"id": name, "motion": _rel(npz, out), "audio": _rel(audio, out) if audio else None,
-                "split": split_of[name], "style": genre, "seconds": round(len(m) / 30.0, 4),
+                "split": split_of[name], "style": genre, "seconds": round(len(m) / FPS, 4),
                 "licence": AIST_LICENCE, "music_id": mid, "frames": len(m)}
 
     clips = _convert_all(names, convert, report)
@@ -274,7 +276,7 @@ def import_finedance(src: str | Path, out: str | Path) -> dict[str, Any]:
         if up < 0.2:
             report["warnings"].append(f"{cid}: the head is on average {up:.2f} m above the pelvis; is this clip y up?")
         return {"id": cid, "motion": _rel(npz, out), "audio": _rel(audio, out) if audio else None,
-                "split": split_of[cid], "style": "unknown", "seconds": round(len(m) / 30.0, 4),
+                "split": split_of[cid], "style": "unknown", "seconds": round(len(m) / FPS, 4),
                 "licence": FINEDANCE_LICENCE, "frames": len(m)}
 
     clips = _convert_all(ids, convert, report)

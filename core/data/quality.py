@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-FPS = 30
+from core.timebase import FPS
 BEAT_TOL_S = 0.07
 BAS_SIGMA = 3.0
 SKATE_HEIGHT = 0.05

@@ -27,7 +27,7 @@ try:  # the audio room owns these; the fallback keeps this module standalone
     from core.audio import HOP, SR  # type: ignore
 except Exception:  # pragma: no cover - depends on what else is installed
     SR, HOP = 22050, 735
-FPS = 30
+from core.timebase import FPS
 assert SR == HOP * FPS
 
 SECTIONS: tuple[str, ...] = ("silence", "intro", "verse", "build", "drop", "breakdown", "outro")

@@ -31,6 +31,7 @@ from scipy.ndimage import gaussian_filter
 from scipy.signal import argrelextrema
 
 from core.eval.features import kinetic_features, manual_features
+from core.timebase import FPS
 
 L_ANKLE, R_ANKLE, L_TOE, R_TOE = 7, 8, 10, 11  # SMPL "foot" = toe
 
@@ -311,7 +312,7 @@ def physical_foot_contact(joints: np.ndarray) -> float:
     p = np.asarray(joints, dtype=np.float64)
     if p.shape[0] < 3:
         raise ValueError(f"PFC needs at least 3 frames, got {p.shape[0]}")
-    dt = 1.0 / 30.0
+    dt = 1.0 / FPS
     root_v = (p[1:, 0] - p[:-1, 0]) / dt
     root_a = (root_v[1:] - root_v[:-1]) / dt
     root_a[:, 1] = np.maximum(root_a[:, 1], 0.0)

@@ -11,7 +11,7 @@ import numpy as np
 
 from core.eval.metrics import L_ANKLE, L_TOE, R_ANKLE, R_TOE, motion_beats
 
-FPS = 30
+from core.timebase import FPS
 
 
 def _joints(joints: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ from core.motion.fk import forward_kinematics
 from core.motion.rep272 import FEATURE_DIM, encode_272
 from core.motion.skeleton import NUM_JOINTS
 
-FPS = 30
+from core.timebase import FPS
 
 
 class MotionFileError(ValueError):

@@ -21,7 +21,7 @@ import numpy as np
 
 from core.motion.rep272 import FEATURE_DIM, SL_POS
 
-FPS = 30
+from core.timebase import FPS
 
 
 def _alpha(cutoff_hz: float, fps: float) -> float:
