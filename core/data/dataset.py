@@ -82,7 +82,7 @@ def dance_intensity(features: np.ndarray, sigma: float = INTENSITY_SIGMA, fps: i
     may look ahead; at inference it is predicted from the music)."""
     from scipy.ndimage import gaussian_filter1d
 
-    from core.eval.streaming import mean_joint_speed
+    from core.motion.speed import mean_joint_speed
     from core.motion.rep272 import decode_272
 
     j = decode_272(np.asarray(features, np.float32))["joints"]

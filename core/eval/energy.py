@@ -9,7 +9,7 @@ own music from ``offset_s`` on, twice per seed:
   are overwritten with the VAE latents of the clip's ground-truth motion at the same frames,
   so each emitted token is the model's continuation of real history.
 
-Mean joint speed (m/s, ``core.eval.streaming.mean_joint_speed``) per block of ``block_s``
+Mean joint speed (m/s, ``core.motion.speed.mean_joint_speed``) per block of ``block_s``
 seconds, for both and for the ground truth. If teacher-forced matches the ground truth while
 free-running falls behind, the energy is lost by feeding the model its own history (exposure
 bias), not by the music conditioning or the decoder. Teacher-forced speed also counts any
@@ -53,7 +53,7 @@ def _stream(bundle, audio: np.ndarray, n: int, controls: Controls, latents: torc
     """(mean joint speed (n,), emitted normalized latents (n, Dz)) of one stream."""
     from core.audio.sources import ArraySource
     from core.eval.protocol import make_engine
-    from core.eval.streaming import mean_joint_speed
+    from core.motion.speed import mean_joint_speed
 
     eng = make_engine(bundle, controls)
     eng.program.set_source(ArraySource(audio, name="clip"))
@@ -105,7 +105,7 @@ def energy_profile(checkpoint, corpus_dir: str | Path, split: str = "test", seco
     emitted latents' spread as a share of the clip's own (``latent_spread_over_gt``) and their
     roughness next to the clip's (``latent_roughness``)."""
     from core.eval.protocol import check_controls, corpus_clips, load_track, resolve_bundle
-    from core.eval.streaming import mean_joint_speed
+    from core.motion.speed import mean_joint_speed
 
     if block_s <= 0 or seconds < block_s:
         raise ValueError(f"need 0 < block_s <= seconds, got block_s={block_s}, seconds={seconds}")

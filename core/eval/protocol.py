@@ -443,7 +443,8 @@ def responsiveness(checkpoint, corpus_dir: str | Path, controls: Controls = Cont
     Returns per-trial values, mean/median over trials, the speed curves and event frames."""
     from core.audio.sources import ArraySource
     from core.eval.metrics import PROTOCOLS, clip_bas
-    from core.eval.streaming import beat_realign, mean_joint_speed, reaction_time
+    from core.eval.streaming import beat_realign, reaction_time
+    from core.motion.speed import mean_joint_speed
     from core.generate import generate, schedule_events
 
     if n_trials < 1:
@@ -590,7 +591,8 @@ def long_horizon(checkpoint, corpus_dir: str | Path, minutes: float = 30.0, bloc
     joint distance from the pelvis (``exploded`` above 1.5 m) and tick_ms p50/p99."""
     from core.audio.sources import ArraySource
     from core.eval.metrics import PROTOCOLS, clip_bas
-    from core.eval.streaming import drift_blocks, mean_joint_speed
+    from core.eval.streaming import drift_blocks
+    from core.motion.speed import mean_joint_speed
 
     if minutes <= 0 or block_minutes <= 0:
         raise ValueError(f"minutes and block_minutes must be positive, got {minutes}, {block_minutes}")

@@ -10,23 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from core.eval.metrics import L_ANKLE, L_TOE, R_ANKLE, R_TOE, motion_beats
-
+from core.motion.speed import joint_positions, mean_joint_speed
 from core.timebase import FPS
-
-
-def _joints(joints: np.ndarray) -> np.ndarray:
-    p = np.asarray(joints, dtype=np.float64)
-    if p.ndim != 3 or p.shape[2] != 3 or p.shape[1] < 22 or p.shape[0] < 2:
-        raise ValueError(f"joints must be (T>=2, J>=22, 3), got {p.shape}")
-    return p
-
-
-def mean_joint_speed(joints: np.ndarray, fps: int = FPS) -> np.ndarray:
-    """(T,) mean over joints of |p[t] − p[t−1]| · fps, in m/s (backward difference; frame 0
-    repeats frame 1's value so the curve has one value per frame)."""
-    p = _joints(joints)
-    s = np.linalg.norm(p[1:] - p[:-1], axis=-1).mean(axis=1) * fps
-    return np.concatenate([s[:1], s])
 
 
 def reaction_time(speed: np.ndarray, event_frame: int, kind: str = "stop", level: float | None = None,
@@ -82,7 +67,7 @@ def beat_realign(joints: np.ndarray, new_beats: np.ndarray, event_frame: int, to
     beats shifted by half a beat (``core.eval.protocol.responsiveness`` reports both)."""
     beats = np.sort(np.asarray(new_beats, dtype=np.int64).reshape(-1))
     beats = beats[beats >= int(event_frame)]
-    mb, _ = motion_beats(_joints(joints))
+    mb, _ = motion_beats(joint_positions(joints))
     mb = mb[mb >= int(event_frame)]
     if beats.size == 0 or mb.size < run:
         return None
@@ -101,7 +86,7 @@ def foot_skating(joints: np.ndarray, fps: int = FPS, toe_height: float = 0.05, a
     the floor y = 0 (not re-grounded, unlike Lodge's FSR); it slides when the horizontal speed
     (norm of x, z; forward difference) of its toe or ankle exceeds ``slide_speed`` m/s (0.3 m/s =
     Lodge's 0.01 m per frame at 30 fps). None when no foot ever touches the floor."""
-    p = _joints(joints)
+    p = joint_positions(joints)
     v = np.zeros((len(p), 4))
     idx = [L_ANKLE, L_TOE, R_ANKLE, R_TOE]
     v[:-1] = np.linalg.norm(p[1:, idx][..., [0, 2]] - p[:-1, idx][..., [0, 2]], axis=-1) * fps
@@ -172,7 +157,7 @@ def drift_blocks(joints: np.ndarray, block_s: float = 300.0, fps: int = FPS,
     body limit: a dancer may cross the stage (the studio's camera follows)."""
     from core.motion.skeleton import JOINT_NAMES
 
-    p = _joints(joints)
+    p = joint_positions(joints)
     lim = dict(DEFAULT_LIMITS, **(limits or {}))
     speed = mean_joint_speed(p, fps)
     root_y = p[:, 0, 1]

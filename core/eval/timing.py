@@ -134,7 +134,8 @@ def stop_after_silence(checkpoint, corpus_dir: str | Path, split: str | Sequence
     never, so a median that is None means more than half never stopped)."""
     from core.eval.energy import _stream, gt_latents
     from core.eval.protocol import HOP, check_controls, corpus_clips, load_track, resolve_bundle
-    from core.eval.streaming import mean_joint_speed, reaction_time
+    from core.eval.streaming import reaction_time
+    from core.motion.speed import mean_joint_speed
     from core.engine import default_controls
 
     if min_silence_s <= 0 or min_music_s < 1.5 or history_s < min_music_s or after_s <= 0:
