@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from core.data.index import CorpusClip, corpus_clips
+
 UNAIDED_WEIGHT_SHARE = 0.15
 UNAIDED_MOMENT_NM = 15.0
 UNAIDED_SATURATION = 0.01
@@ -47,16 +49,10 @@ AGG: tuple[tuple[str, str], ...] = (
 )
 
 
-def _clips(data_dir: Path, split: str) -> list[dict[str, Any]]:
-    index = data_dir / "index.json"
-    if not index.is_file():
-        raise FileNotFoundError(f"{index}: no corpus index (make one with 'discoforcing data synth')")
-    clips = json.loads(index.read_text()).get("clips", [])
-    splits = None if split == "all" else {s.strip() for s in split.split(",")}
-    out = [c for c in clips if splits is None or c.get("split") in splits]
-    if not out:
-        raise ValueError(f"{index}: no clips in split {split!r} (have {sorted({c.get('split') for c in clips})})")
-    return out
+def _clips(data_dir: Path, split: str) -> list[CorpusClip]:
+    """The clips of ``split``: a name, several joined by commas, or "all"."""
+    splits = None if split == "all" else [s.strip() for s in split.split(",")]
+    return corpus_clips(data_dir, splits, require_audio=False)
 
 
 def run_clip(motion, compare_pd: bool = False) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -114,14 +110,14 @@ def robot_report(data_dir: str | Path, split: str = "test", out_dir: str | Path 
     per_style: dict[str, list[dict[str, Any]]] = {}
     traces: dict[str, tuple[Any, dict[str, Any]]] = {}
     t0 = time.perf_counter()
-    for c in sorted(clips, key=lambda c: (c.get("style", ""), c["id"])):
-        style = c.get("style") or "unknown"
+    for c in sorted(clips, key=lambda c: (c.style, c.id)):
+        style = c.style or "unknown"
         if max_clips is not None and len(per_style.get(style, [])) >= max_clips:
             continue
-        motion = load_motion(data_dir / c["motion"])
+        motion = load_motion(c.motion)
         fig, tr = run_clip(motion, compare_pd=compare_pd)
-        fig["id"] = c["id"]
-        fig["split"] = c.get("split")
+        fig["id"] = c.id
+        fig["split"] = c.split
         per_style.setdefault(style, []).append(fig)
         traces.setdefault(style, (motion, tr))
     styles = {s: aggregate(f) for s, f in sorted(per_style.items())}

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from core.audio.io import HOP, SR, load_audio
+from core.audio.io import load_audio
 
 from core.timebase import FPS
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import soundfile as sf
 
-from core.audio.io import HOP, SR
+from core.audio.io import SR
 
 from core.timebase import FPS
 

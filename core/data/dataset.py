@@ -24,10 +24,9 @@ from typing import Callable, Sequence
 import numpy as np
 import torch
 
+from core.audio.io import HOP, SR
 from core.motion.io import load_motion
-
-SR = 22050
-HOP = 735
+from core.timebase import FPS
 
 
 @dataclass
@@ -51,32 +50,23 @@ class Clip:
 def load_corpus(data_dir: str | Path, splits: Sequence[str] | None = ("train",)) -> list[Clip]:
     """Read ``index.json`` and the motion files of the clips whose split is in ``splits``
     (None = all). Raises FileNotFoundError / ValueError with a clear message."""
-    from core.data.index import read_index
+    from core.data.index import corpus_clips, read_index
 
     data_dir = Path(data_dir)
-    entries = read_index(data_dir)["clips"]
-    if not entries:
+    if not read_index(data_dir)["clips"]:
         raise ValueError(f"{data_dir}: index.json lists no clips")
     clips = []
-    for e in entries:
-        if splits is not None and e.get("split", "train") not in splits:
-            continue
-        m = load_motion(data_dir / e["motion"])
-        audio = e.get("audio")
-        audio_path = None
-        if audio:
-            audio_path = Path(audio) if Path(audio).is_absolute() else data_dir / audio
-        clips.append(Clip(str(e["id"]), e.get("split", "train"), np.asarray(m.features, np.float32), audio_path, e.get("style", ""),
+    for c in corpus_clips(data_dir, None if splits is None else list(splits), require_audio=False):
+        m = load_motion(c.motion)
+        clips.append(Clip(c.id, c.split, np.asarray(m.features, np.float32), c.audio, c.style,
                           None if m.silence is None else np.asarray(m.silence, dtype=np.int64).reshape(-1, 2)))
-    if not clips:
-        raise ValueError(f"{data_dir}: no clips in split(s) {list(splits or [])} ({len(entries)} clips in other splits)")
     return clips
 
 
 INTENSITY_SIGMA = 8.0  # frames (~0.27 s): smooths out the dip at every beat, keeps phrases
 
 
-def dance_intensity(features: np.ndarray, sigma: float = INTENSITY_SIGMA, fps: int = 30) -> np.ndarray:
+def dance_intensity(features: np.ndarray, sigma: float = INTENSITY_SIGMA, fps: int = FPS) -> np.ndarray:
     """Dance intensity e_t (T,), m/s: the mean over joints of the world joint speed of a clip
     of (T, 272) features, Gaussian-smoothed over ``sigma`` frames (centred: a training target
     may look ahead; at inference it is predicted from the music)."""

@@ -20,7 +20,6 @@ Definitions (thresholds are module constants, reported with the figures):
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -147,20 +146,20 @@ def quality_report(corpus_dir: str | Path, max_clips: int | None = None, beat_tr
     """All checks over a corpus directory; per style and overall."""
     import soundfile as sf
 
+    from core.data.index import corpus_clips
     from core.motion.io import load_motion
 
     d = Path(corpus_dir)
-    index = json.loads((d / "index.json").read_text())
-    clips = sorted(index["clips"], key=lambda c: c["id"])[: max_clips or None]
+    clips = sorted(corpus_clips(d, None, require_audio=False), key=lambda c: c.id)[: max_clips or None]
     per: dict[str, dict[str, list]] = {}
     tracked: dict[str, dict[str, Any]] = {}
     all_still, fk_err = [], 0.0
     for c in clips:
-        st = c.get("style", "unknown")
+        st = c.entry.get("style", "unknown")
         P = per.setdefault(st, {"bas": [], "f": [], "oct": [], "skate": [], "skate2": [], "slide": [], "minh": [],
                                 "pen": [], "vmax": [], "v999": [], "still": []})
-        m = load_motion(d / c["motion"])
-        with np.load(d / c["motion"], allow_pickle=False) as z:
+        m = load_motion(c.motion)
+        with np.load(c.motion, allow_pickle=False) as z:
             extra = {k: z[k] for k in ("beat_times", "contact") if k in z.files}
         from core.motion.fk import forward_kinematics
 
@@ -178,12 +177,14 @@ def quality_report(corpus_dir: str | Path, max_clips: int | None = None, beat_tr
         s = stillness(m.joints, m.silence if m.silence is not None else np.zeros((0, 2), int))
         P["still"] += s
         all_still += s
-        audio = c.get("audio")
+        audio = c.entry.get("audio")
         if audio and audio not in tracked and (beat_tracks is None or len(tracked) < beat_tracks):
-            y, sr = sf.read(str(d / audio), dtype="float32")
+            if not c.audio.is_file():
+                raise FileNotFoundError(f"{d}: audio file {c.audio} of clip {c.id!r} is missing")
+            y, sr = sf.read(str(c.audio), dtype="float32")
             ref = extra.get("beat_times", m.beats / FPS if m.beats is not None else np.zeros(0))
             tempo, est = track_beats(y, sr)
-            true_bpm = float(c.get("bpm") or (60 / np.median(np.diff(ref)) if len(ref) > 1 else 0))
+            true_bpm = float(c.entry.get("bpm") or (60 / np.median(np.diff(ref)) if len(ref) > 1 else 0))
             f = beat_fmeasure(ref, est)
             octv = is_octave_error(tempo, true_bpm)
             tracked[audio] = {"f": f, "oct": octv, "tempo": tempo, "bpm": true_bpm}

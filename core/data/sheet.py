@@ -1,7 +1,6 @@
 """Contact sheets: stick-figure strips of poses over a few beats (matplotlib, PNG)."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -75,18 +74,19 @@ def corpus_sheets(data_dir: str | Path, out_dir: str | Path, n_beats: int = 8) -
     """One sheet per style of a corpus (the first clip of each style, by id)."""
     from core.motion.io import load_motion
 
+    from core.data.index import corpus_clips
+
     data_dir, out_dir = Path(data_dir), Path(out_dir)
-    index = json.loads((data_dir / "index.json").read_text())
     done: dict[str, str] = {}
-    for clip in sorted(index["clips"], key=lambda c: c["id"]):
-        st = clip.get("style", "unknown")
+    for clip in sorted(corpus_clips(data_dir, None, require_audio=False), key=lambda c: c.id):
+        st = clip.entry.get("style", "unknown")
         if st in done:
             continue
-        m = load_motion(data_dir / clip["motion"])
+        m = load_motion(clip.motion)
         if m.beats is None or len(m.beats) < n_beats + 2:
             continue
         moves = ", ".join(sorted({x["move"] for x in m.meta.get("moves", [])})[:6])
-        p = contact_sheet(m.joints, m.beats, out_dir / f"sheet_{st}.png", f"{st} — {clip['id']} — {moves}",
+        p = contact_sheet(m.joints, m.beats, out_dir / f"sheet_{st}.png", f"{st} — {clip.id} — {moves}",
                           n_beats=n_beats, downbeats=m.downbeats)
         done[st] = str(p)
     if not done:

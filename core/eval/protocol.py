@@ -35,65 +35,12 @@ import numpy as np
 
 from core.audio import HOP
 from core.engine import FPS, Controls, Engine
-from core.data.index import read_index
+from core.data.index import CorpusClip, corpus_clips, read_index
 
 MOTION_KEYS = ("tempo", "energy")
 
 
 # ----------------------------------------------------------------------------------- corpus
-@dataclass(frozen=True)
-class CorpusClip:
-    """One clip of a corpus index, paths resolved."""
-
-    id: str
-    split: str
-    motion: Path
-    audio: Path | None
-    style: str = ""
-    seconds: float = 0.0
-
-    @property
-    def safe_id(self) -> str:
-        return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in self.id)
-
-
-def _resolve(corpus: Path, p: str | None) -> Path | None:
-    if not p:
-        return None
-    q = Path(p)
-    return q if q.is_absolute() else corpus / q
-
-
-def corpus_clips(corpus_dir: str | Path, split: str | Sequence[str] | None = "test", require_audio: bool = True) -> list[CorpusClip]:
-    """The clips of ``split`` (a name, several, or None = all), in index order. With
-    ``require_audio`` only clips with an audio file are kept; an empty split, a split without
-    any audio, or a listed audio file that is missing raise a clear error."""
-    corpus = Path(corpus_dir)
-    index = read_index(corpus)
-    splits = None if split is None else ({split} if isinstance(split, str) else set(split))
-    entries = index["clips"]
-    chosen = [e for e in entries if splits is None or e.get("split", "train") in splits]
-    if not chosen:
-        present = sorted({str(e.get("split", "train")) for e in entries})
-        raise ValueError(f"{corpus}: no clips in split {sorted(splits or [])} (splits present: {present or 'none'})")
-    out = []
-    for e in chosen:
-        if "motion" not in e or "id" not in e:
-            raise ValueError(f"{corpus}/index.json: clip entry {e!r} lacks 'id' or 'motion'")
-        audio = _resolve(corpus, e.get("audio"))
-        if audio is not None and not audio.is_file():
-            raise FileNotFoundError(f"{corpus}: audio file {audio} of clip {e['id']!r} is missing")
-        out.append(CorpusClip(str(e["id"]), str(e.get("split", "train")), _resolve(corpus, e["motion"]), audio,
-                              str(e.get("style", "")), float(e.get("seconds", 0.0) or 0.0)))
-    if require_audio:
-        with_audio = [c for c in out if c.audio is not None]
-        if not with_audio:
-            raise ValueError(f"{corpus}: none of the {len(out)} clips in split {sorted(splits or ['all'])} has audio; "
-                             f"the streaming protocol needs the music")
-        out = with_audio
-    return out
-
-
 def protocol_for(corpus_dir: str | Path) -> str:
     """The evaluation protocol the corpus's source is scored with elsewhere (FineDance: Lodge's)."""
     return "lodge" if str(read_index(corpus_dir).get("source", "")).lower() == "finedance" else "bailando"

@@ -5,12 +5,10 @@ Reconstruction goes through the same path the engine uses: normalized 272-D -> e
 """
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
 import torch
 
+from core.data.index import corpus_clips
 from core.motion.io import load_motion
 from core.motion.rep272 import SL_POS, decode_272
 
@@ -21,14 +19,10 @@ def vae_reconstruction(checkpoint_dir, corpus_dir, split: str = "test", max_clip
     from core.model.bundle import load_bundle
 
     b = load_bundle(checkpoint_dir)
-    corpus_dir = Path(corpus_dir)
-    index = json.loads((corpus_dir / "index.json").read_text())
-    clips = [c for c in index["clips"] if c["split"] == split][:max_clips]
-    if not clips:
-        raise ValueError(f"{corpus_dir}: no clips in split '{split}'")
+    clips = corpus_clips(corpus_dir, split, require_audio=False)[:max_clips]
     err_w, err_l, err_fk, acc_gt, acc_rec, acc_fk, frames = [], [], [], [], [], [], 0
     for c in clips:
-        m = load_motion(corpus_dir / c["motion"])
+        m = load_motion(c.motion)
         feats = m.features.astype(np.float64)
         x = torch.from_numpy(b.normalizer.normalize(feats)).float()[None]
         with torch.no_grad():

@@ -73,12 +73,8 @@ def _importer(fn_name: str):
 
 
 def _report(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from core.data.quality import quality_report
 
-    if not (Path(args.data) / "index.json").exists():
-        raise FileNotFoundError(f"{args.data}: no index.json (not a corpus directory)")
     rep = quality_report(args.data, max_clips=args.max_clips, beat_tracks=args.beat_tracks)
     if args.json:
         emit(rep, True)
