@@ -71,18 +71,6 @@ def generate(engine: Engine, sources: Sequence, seconds: float, events: Sequence
     return frames, np.asarray(audio, dtype=np.float32)
 
 
-def frames_to_motion(frames: Sequence[Frame], meta: dict):
-    """Pack frames into a ``core.motion.io.Motion`` (features are the generated 272-D)."""
-    from core.motion.io import Motion
-
-    rot = np.stack([f.rotations for f in frames])
-    root = np.stack([f.root for f in frames])
-    m = Motion(rotations=rot, root=root, offsets=frames[0].offsets, features=np.stack([f.features for f in frames]), meta=meta)
-    dec = np.stack([f.joints_decoded for f in frames])
-    m.meta["self_consistency_m"] = float(np.linalg.norm(dec - m.joints, axis=-1).mean())
-    return m
-
-
 def generate_to_file(music: Sequence[str | Path], out: str | Path, seconds: float, switch_at: Sequence[float] = (),
                      mutes: Sequence[tuple[float, float]] = (), controls: Controls | None = None,
                      checkpoint: str | Path | None = None, bvh: str | Path | None = None, progress: bool = True) -> dict:
@@ -91,7 +79,7 @@ def generate_to_file(music: Sequence[str | Path], out: str | Path, seconds: floa
 
     from core.audio.clock import VirtualClock
     from core.audio.sources import FileSource
-    from core.motion.io import save_motion
+    from core.motion.io import motion_from_frames, save_motion
 
     out = Path(out)
     sources = [FileSource(p) for p in music]
@@ -108,7 +96,7 @@ def generate_to_file(music: Sequence[str | Path], out: str | Path, seconds: floa
         "seconds": seconds,
         "errors": engine.errors[-10:],
     }
-    motion = frames_to_motion(frames, meta)
+    motion = motion_from_frames(frames, meta)
     wav = out.with_suffix(".wav")
     out.parent.mkdir(parents=True, exist_ok=True)
     sf.write(wav, audio, SR)

@@ -142,3 +142,27 @@ def test_validate_errors(tmp_path, rng):
     (tmp_path / "bad.npz").write_bytes(b"PK\x03\x04broken")
     with pytest.raises(MotionFileError, match=r"bad\.npz: not a readable"):
         load_motion(tmp_path / "bad.npz")
+
+
+def test_motion_from_frames_is_fk_of_the_frames_and_measures_self_consistency(rng):
+    from types import SimpleNamespace
+
+    from core.motion.io import motion_from_frames
+
+    rot, root = dance_clip(rng, seconds=1.0)
+    feats = encode_272(rot, root, REST_OFFSETS)
+    shift = np.array([0.0, 0.01, 0.0], np.float32)  # the position channels 1 cm above the FK body
+    fk = forward_kinematics(rot.astype(np.float64), root.astype(np.float64), REST_OFFSETS.astype(np.float64))
+    frames = [SimpleNamespace(rotations=rot[t], root=root[t], offsets=REST_OFFSETS, features=feats[t],
+                              joints_decoded=(fk[t] + shift).astype(np.float32)) for t in range(len(rot))]
+    meta = {"seed": 1}
+    m = motion_from_frames(frames, meta)
+    assert len(m) == len(rot) and m.meta["seed"] == 1 and "self_consistency_m" not in meta  # meta is copied
+    np.testing.assert_allclose(m.joints, fk, atol=1e-5)
+    np.testing.assert_array_equal(m.features, feats.astype(np.float32))
+    assert m.meta["self_consistency_m"] == pytest.approx(0.01, abs=1e-4)
+    for f in frames:
+        f.joints_decoded = None
+    assert "self_consistency_m" not in motion_from_frames(frames).meta
+    with pytest.raises(ValueError, match="no frames"):
+        motion_from_frames([])

@@ -181,8 +181,8 @@ def generate_split(corpus_dir: str | Path, split: str = "test", out_dir: str | P
     streaming surface (``program``, ``tick()``, ``set_controls(muted=)``, ``latency_frames``,
     ``controls``, ``tau``, ``errors``): the AR baseline runs through it."""
     from core.audio.sources import ArraySource
-    from core.generate import frames_to_motion, generate
-    from core.motion.io import save_motion
+    from core.generate import generate
+    from core.motion.io import motion_from_frames, save_motion
 
     clips = corpus_clips(corpus_dir, split)
     if max_clips is not None:
@@ -219,7 +219,7 @@ def generate_split(corpus_dir: str | Path, split: str = "test", out_dir: str | P
             "errors": list(eng.errors[-10:]), "n_errors": len(eng.errors), "runner": type(eng).__name__,
             "beats_source": tr.beats_source,
         }
-        motion = frames_to_motion(frames, meta)
+        motion = motion_from_frames(frames, meta)
         motion.beats = tr.beats[(tr.beats >= 0) & (tr.beats < n)]
         if tr.downbeats is not None:
             motion.downbeats = tr.downbeats[(tr.downbeats >= 0) & (tr.downbeats < n)]

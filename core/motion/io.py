@@ -6,7 +6,7 @@ import json
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -48,6 +48,26 @@ class Motion:
 
     def __len__(self) -> int:
         return int(self.rotations.shape[0])
+
+
+def motion_from_frames(frames: Sequence[Any], meta: dict[str, Any] | None = None) -> Motion:
+    """One clip of a stream's emitted frames, in order: the one way a stream becomes a ``Motion``
+    (``generate``, the evaluation protocol, a recorded take).
+
+    Each frame carries ``rotations`` (22, 3, 3), ``root`` (3,), ``offsets`` (22, 3) and the
+    generated ``features`` (272,), as ``core.engine.Frame`` does. ``joints`` are forward kinematics
+    of the stacked rotations, root and the first frame's offsets (the schema's rule). Where every
+    frame also carries ``joints_decoded`` (the joints its position channels say), their mean
+    distance to those joints goes into ``meta["self_consistency_m"]``. ``meta`` is copied."""
+    frames = list(frames)
+    if not frames:
+        raise ValueError("no frames to make a motion of")
+    m = Motion(rotations=np.stack([f.rotations for f in frames]), root=np.stack([f.root for f in frames]),
+               offsets=frames[0].offsets, features=np.stack([f.features for f in frames]), meta=dict(meta or {}))
+    decoded = [getattr(f, "joints_decoded", None) for f in frames]
+    if all(d is not None for d in decoded):
+        m.meta["self_consistency_m"] = float(np.linalg.norm(np.stack(decoded) - m.joints, axis=-1).mean())
+    return m
 
 
 def validate(data: dict[str, Any], name: str = "motion") -> None:
