@@ -14,7 +14,8 @@ from typing import Sequence
 import numpy as np
 
 from core.audio import HOP, SR
-from core.engine import FPS, Controls, Engine, Frame
+from core.engine import Controls, Engine, Frame
+from core.timebase import FPS
 
 
 @dataclass(frozen=True)

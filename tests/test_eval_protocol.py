@@ -128,7 +128,9 @@ def corpus(tmp_path_factory):
 # ----------------------------------------------------------------------------------- tests
 def test_generate_split_writes_valid_clips_with_gt_beats(bundle, corpus, tmp_path):
     from core.eval.evaluate import evaluate_dirs
-    from core.eval.protocol import corpus_clips, generate_split, link_reference, load_track, timing_of
+    from core.data.index import corpus_clips
+    from core.eval.protocol import generate_split, link_reference, timing_of
+    from core.eval.tracks import load_track
     from core.motion.io import load_motion
 
     paths = generate_split(corpus, "test", tmp_path / "pred", bundle, Controls(encoder="librosa", window=6),
@@ -169,7 +171,7 @@ def test_ar_baseline_streams_through_the_same_protocol(bundle, corpus, tmp_path)
 
 
 def test_responsiveness_returns_keys_and_finite_numbers(bundle, corpus):
-    from core.eval.protocol import Script, responsiveness
+    from core.eval.responsiveness import Script, responsiveness
 
     script = Script(play_s=2.0, mute_s=1.5, resume_s=1.5, switch_s=2.0)
     r = responsiveness(bundle, corpus, Controls(encoder="librosa", window=4), n_trials=2, seed=1, script=script,
@@ -193,7 +195,7 @@ def test_responsiveness_returns_keys_and_finite_numbers(bundle, corpus):
 
 
 def test_responsiveness_takes_the_switch_target_from_val_when_test_has_one_track(bundle, tmp_path):
-    from core.eval.protocol import Script, responsiveness
+    from core.eval.responsiveness import Script, responsiveness
 
     c = make_corpus(tmp_path / "c", spec=(("train", 100, 3.0), ("val", 150, 3.0), ("test", 90, 3.0)))
     r = responsiveness(bundle, c, Controls(encoder="librosa", window=4), n_trials=1,
@@ -203,7 +205,7 @@ def test_responsiveness_takes_the_switch_target_from_val_when_test_has_one_track
 
 
 def test_long_horizon_blocks(bundle, corpus):
-    from core.eval.protocol import long_horizon
+    from core.eval.long_horizon import long_horizon
 
     r = long_horizon(bundle, corpus, minutes=0.2, block_minutes=0.05, switch_s=4.0,
                      controls=Controls(encoder="librosa", window=4))
@@ -246,7 +248,8 @@ def test_engine_refuses_an_encoder_the_checkpoint_lacks(corpus, tmp_path):
 
 
 def test_bad_corpora_are_clear_errors(bundle, tmp_path):
-    from core.eval.protocol import generate_split, responsiveness
+    from core.eval.protocol import generate_split
+    from core.eval.responsiveness import responsiveness
 
     with pytest.raises(FileNotFoundError, match="no such corpus"):
         generate_split(tmp_path / "missing", "test", tmp_path / "o", bundle)
@@ -269,7 +272,8 @@ def test_bad_corpora_are_clear_errors(bundle, tmp_path):
 
 def test_energy_profile_free_vs_teacher_forced(bundle, corpus):
     from core.eval.energy import energy_profile, gt_latents
-    from core.eval.protocol import corpus_clips, make_engine
+    from core.data.index import corpus_clips
+    from core.eval.engines import make_engine
 
     ctl = Controls(encoder="librosa", window=4)
     r = energy_profile(bundle, corpus, seconds=4.0, block_s=1.0, seeds=(0,), max_clips=2, controls=ctl)
@@ -300,7 +304,9 @@ def test_energy_stream_is_in_music_time_like_generate(bundle, corpus):
     """The diagnostic's curve starts at music frame 0, not with the start-up window's poses."""
     from core.audio.sources import ArraySource
     from core.eval.energy import _stream
-    from core.eval.protocol import corpus_clips, load_track, make_engine
+    from core.data.index import corpus_clips
+    from core.eval.engines import make_engine
+    from core.eval.tracks import load_track
     from core.eval.streaming import mean_joint_speed
     from core.generate import generate
 

@@ -5,7 +5,9 @@
 - ``core.eval.evaluate``: ``evaluate_dirs(pred_dir, gt_dir, music_dir, protocol, flat_columns)`` — what ``discoforcing eval`` prints.
 - ``core.eval.streaming``: reaction time, beat re-alignment and drift measurements for the live engine.
 - ``core.eval.protocol``: the streaming protocol (``generate_split``: the live engine on a corpus split,
-  GT beats copied), ``responsiveness`` (mute / resume / tempo switch) and ``long_horizon`` (per-block drift).
+  GT beats copied; the GT side and tick times); ``core.eval.tracks`` (a clip's music and GT) and
+  ``core.eval.engines`` (the engine on a virtual clock) serve it.
+- ``core.eval.responsiveness``: mute / resume / tempo switch; ``core.eval.long_horizon``: per-block drift.
 - ``core.eval.ablations``: the paper's ablation rows on the streaming protocol (encoder, guidance, window,
   extra checkpoints, the AR baseline via ``ARStream``, GT ceiling and shuffled-music floor).
 - ``core.eval.report``: ``discoforcing eval report``: README.md, results.json and figures.

@@ -27,8 +27,12 @@ import numpy as np
 import torch
 
 from core.audio import HOP
-from core.engine import FPS, Controls, Frame
-from core.eval import protocol as P
+from core.data.index import corpus_clips
+from core.engine import Controls, Frame
+from core.eval.engines import log, make_engine, resolve_bundle, warm_up
+from core.eval.protocol import generate_split, link_reference, protocol_for, timing_of, write_gt_clips
+from core.eval.tracks import load_track
+from core.timebase import FPS
 
 METRICS = ("fid_k", "fid_g", "div_k", "div_g", "bas", "fsr", "pfc")
 
@@ -50,7 +54,7 @@ class ARStream:
         kind = str(self.ar.cfg.music_encoder)
         ctl = dataclasses.replace(controls, encoder=kind if kind in bundle.denoisers else next(iter(bundle.denoisers)))
         # An Engine provides the program, the rest latent and the decoder; its sampler is unused.
-        self._engine = P.make_engine(bundle, ctl)
+        self._engine = make_engine(bundle, ctl)
         self.program = self._engine.program
         enc = make_encoder(kind, self._engine.music_checkpoint)
         if int(enc.dim) != int(self.ar.cfg.music_dim):
@@ -178,19 +182,19 @@ def run_ablations(checkpoints: dict[str, Any] | Any, corpus_dir: str | Path, wor
         checkpoints = {"main": checkpoints}
     if "main" not in checkpoints:
         raise ValueError("checkpoints needs a 'main' entry")
-    bundles = {k: P.resolve_bundle(v) for k, v in checkpoints.items()}
+    bundles = {k: resolve_bundle(v) for k, v in checkpoints.items()}
     main = bundles["main"]
     work = Path(work_dir)
     work.mkdir(parents=True, exist_ok=True)
-    protocol = protocol or P.protocol_for(corpus_dir)
-    ref_dir, ref_used = P.link_reference(corpus_dir, reference_split, work / "reference")
+    protocol = protocol or protocol_for(corpus_dir)
+    ref_dir, ref_used = link_reference(corpus_dir, reference_split, work / "reference")
     extra = [k for k in checkpoints if k != "main"]
     settings = list(settings) if settings is not None else default_settings(main, controls, extra, windows)
     done: dict[tuple, tuple[Path, dict, dict]] = {}
     rows = []
     t_all = time.perf_counter()
     for b in bundles.values():
-        P.warm_up(b)
+        warm_up(b)
     for i, s in enumerate(settings):
         key = _key(s)
         if key not in done:
@@ -200,27 +204,27 @@ def run_ablations(checkpoints: dict[str, Any] | Any, corpus_dir: str | Path, wor
                 ctl = base_controls(b, ctl)  # an extra checkpoint may lack the main's encoder
             d = work / f"row{len(done):02d}_{''.join(ch if ch.isalnum() else '_' for ch in s.group + '_' + s.name)}"
             t0 = time.perf_counter()
-            paths = P.generate_split(corpus_dir, split, d, b, ctl, max_clips=max_clips, seconds_cap=seconds_cap,
+            paths = generate_split(corpus_dir, split, d, b, ctl, max_clips=max_clips, seconds_cap=seconds_cap,
                                      seed=seed, stream_factory=ar_factory if s.runner == "ar" else None, verbose=verbose)
             metrics = evaluate_dirs(d, ref_dir, protocol=protocol)
-            timing = P.timing_of(paths)
+            timing = timing_of(paths)
             timing["wall_s"] = time.perf_counter() - t0
             done[key] = (d, metrics, timing)
-            P._log(verbose, f"ablation {s.group} / {s.name}: fid_k {metrics['fid_k']}, bas {metrics['bas']}, "
+            log(verbose, f"ablation {s.group} / {s.name}: fid_k {metrics['fid_k']}, bas {metrics['bas']}, "
                             f"tick p50 {timing['tick_ms_p50']:.1f} ms ({timing['wall_s']:.0f} s)")
         d, metrics, timing = done[key]
         rows.append(_row(metrics, timing, s, s.group, s.name, dir=str(d), runner=s.runner, checkpoint=s.checkpoint,
                          wall_s=timing["wall_s"]))
     # GT ceiling and shuffled-music floor
     gt_dir = work / "gt_test"
-    gt_paths = P.write_gt_clips(corpus_dir, split, gt_dir, max_clips=max_clips, seconds_cap=seconds_cap)
+    gt_paths = write_gt_clips(corpus_dir, split, gt_dir, max_clips=max_clips, seconds_cap=seconds_cap)
     gt_metrics = evaluate_dirs(gt_dir, ref_dir, protocol=protocol)
     rows.insert(0, _row(gt_metrics, {}, None, "Reference", "Ground truth (test split)", dir=str(gt_dir), runner="gt"))
     if len(gt_paths) >= 2:
-        tracks = [P.load_track(c) for c in P.corpus_clips(corpus_dir, split)[: max_clips or None]]
+        tracks = [load_track(c) for c in corpus_clips(corpus_dir, split)[: max_clips or None]]
         rolled = [tracks[(j + 1) % len(tracks)].beats for j in range(len(tracks))]
         sh_dir = work / "gt_shuffled_music"
-        P.write_gt_clips(corpus_dir, split, sh_dir, max_clips=max_clips, seconds_cap=seconds_cap, beats_from=rolled)
+        write_gt_clips(corpus_dir, split, sh_dir, max_clips=max_clips, seconds_cap=seconds_cap, beats_from=rolled)
         sh = evaluate_dirs(sh_dir, ref_dir, protocol=protocol)
         floor = {k: None for k in METRICS}
         floor.update(bas=sh["bas"], n_pred_clips=sh["n_pred_clips"], n_pred_frames=sh["n_pred_frames"],

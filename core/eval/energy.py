@@ -34,8 +34,9 @@ import numpy as np
 import torch
 
 from core.audio import HOP
-from core.engine import FPS, Controls
+from core.engine import Controls
 from core.model.primitives import stack_frames
+from core.timebase import FPS
 
 
 def gt_latents(bundle, clip) -> torch.Tensor:
@@ -52,7 +53,7 @@ def _stream(bundle, audio: np.ndarray, n: int, controls: Controls, latents: torc
             offset: int) -> tuple[np.ndarray, np.ndarray]:
     """(mean joint speed (n,), emitted normalized latents (n, Dz)) of one stream."""
     from core.audio.sources import ArraySource
-    from core.eval.protocol import make_engine
+    from core.eval.engines import make_engine
     from core.motion.speed import mean_joint_speed
 
     eng = make_engine(bundle, controls)
@@ -104,7 +105,9 @@ def energy_profile(checkpoint, corpus_dir: str | Path, split: str = "test", seco
     per-clip curves, the late/GT ratios (blocks after the first 10 s) and, per block, the
     emitted latents' spread as a share of the clip's own (``latent_spread_over_gt``) and their
     roughness next to the clip's (``latent_roughness``)."""
-    from core.eval.protocol import check_controls, corpus_clips, load_track, resolve_bundle
+    from core.data.index import corpus_clips
+    from core.eval.engines import check_controls, resolve_bundle
+    from core.eval.tracks import load_track
     from core.motion.speed import mean_joint_speed
 
     if block_s <= 0 or seconds < block_s:

@@ -7,16 +7,20 @@ then the field's (``core.eval.evaluate.evaluate_dirs``), plus measurements no of
 has: how fast the dancer stops, restarts and re-locks onto a new tempo (``responsiveness``), and
 whether a long session drifts, freezes or explodes (``long_horizon``).
 
-- ``corpus_clips(corpus, split)``: the clips of a split that have audio (index.json, synth or
-  imported; audio paths relative to the corpus or absolute).
+This module is the protocol proper; the rest of it lives beside it:
+
 - ``generate_split(corpus, split, out_dir, checkpoint, controls, ...)``: one ``<id>.npz`` per
   clip, carrying the GT clip's ``beats`` / ``downbeats`` / ``silence`` so BAS is scored against
   the real music beats (clips without annotated beats, e.g. imported AIST++ / FineDance: beats
   tracked from the audio as EDGE / Lodge do); per-tick timings in ``meta``.
 - ``write_gt_clips`` / ``link_reference``: the GT side (trimmed test clips; the train split as
-  the FID reference set).
-- ``responsiveness(checkpoint, corpus, controls, n_trials)``: mute / resume / tempo switch.
-- ``long_horizon(checkpoint, corpus, minutes, block_minutes)``: per-block drift measurements.
+  the FID reference set). ``timing_of``: tick times over generated clips. ``protocol_for``: the
+  metric protocol of a corpus's source.
+- ``core.data.index.corpus_clips``: the clips of a split (index.json, synth or imported).
+- ``core.eval.tracks``: a clip's music and ground truth (``Track``, ``load_track``).
+- ``core.eval.engines``: the engine on a virtual clock (``make_engine``, ``resolve_bundle``, ...).
+- ``core.eval.responsiveness``: mute / resume / tempo switch (``responsiveness``, ``Script``).
+- ``core.eval.long_horizon``: one long session, per-block drift (``long_horizon``).
 
 ``checkpoint`` is everywhere a checkpoint directory, ``None`` (the shipped default) or an
 already loaded ``core.model.bundle.Bundle``.
@@ -25,149 +29,24 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
-from core.audio import HOP
-from core.engine import FPS, Controls, Engine
-from core.data.index import CorpusClip, corpus_clips, read_index
+from core.data.index import corpus_clips, read_index
+from core.engine import Controls
+from core.eval.engines import StreamFactory, check_controls, checkpoint_name, log, make_engine, resolve_bundle, tick_percentiles
+from core.eval.tracks import load_track
+from core.timebase import FPS
 
-MOTION_KEYS = ("tempo", "energy")
 
-
-# ----------------------------------------------------------------------------------- corpus
 def protocol_for(corpus_dir: str | Path) -> str:
     """The evaluation protocol the corpus's source is scored with elsewhere (FineDance: Lodge's)."""
     return "lodge" if str(read_index(corpus_dir).get("source", "")).lower() == "finedance" else "bailando"
 
 
-@dataclass
-class Track:
-    """A clip's music and its ground truth as the evaluation needs them."""
-
-    clip: CorpusClip
-    audio: np.ndarray  # mono float32 at SR
-    joints: np.ndarray  # (T, 22, 3) GT
-    beats: np.ndarray  # (B,) int frames
-    downbeats: np.ndarray | None
-    silence: np.ndarray  # (K, 2) int [start, end)
-    extra: dict[str, np.ndarray]
-    beats_source: str = "annotated"  # or the beat tracker that made them (clips without beats)
-
-    @property
-    def frames(self) -> int:
-        """Frames that have both motion and music."""
-        return int(min(len(self.joints), len(self.audio) // HOP))
-
-    @property
-    def audio_frames(self) -> int:
-        return int(len(self.audio) // HOP)
-
-    @property
-    def bpm(self) -> float:
-        t = self.extra.get("tempo")
-        if t is not None and np.any(t > 0):
-            return float(np.median(t[t > 0]))
-        if len(self.beats) >= 3:
-            return float(60.0 * FPS / np.median(np.diff(np.sort(self.beats))))
-        return 0.0
-
-    def silent_mask(self, n: int | None = None) -> np.ndarray:
-        """(n,) bool per music frame: annotated silence or a (near-)silent hop of audio."""
-        n = self.audio_frames if n is None else n
-        m = np.zeros(n, dtype=bool)
-        for a, b in np.asarray(self.silence).reshape(-1, 2):
-            m[max(0, int(a)):max(0, min(n, int(b)))] = True
-        k = min(n, self.audio_frames)
-        rms = np.sqrt(np.mean(self.audio[: k * HOP].reshape(k, HOP).astype(np.float64) ** 2, axis=1))
-        m[:k] |= rms < 1e-4
-        return m
-
-
-def load_track(clip: CorpusClip) -> Track:
-    from core.audio import load_audio
-    from core.motion.io import load_motion
-
-    if clip.audio is None:
-        raise ValueError(f"clip {clip.id!r} has no audio")
-    m = load_motion(clip.motion)
-    extra = {}
-    with np.load(clip.motion, allow_pickle=False) as z:
-        for k in MOTION_KEYS:
-            if k in z.files:
-                extra[k] = np.asarray(z[k])
-    beats = np.zeros(0, np.int64) if m.beats is None else np.asarray(m.beats).reshape(-1).astype(np.int64)
-    beats_source = "annotated"
-    if beats.size == 0:  # imported AIST++ / FineDance clips carry no beats: track them as EDGE / Lodge do
-        from core.eval.evaluate import music_beats_from_audio
-
-        beats = music_beats_from_audio(clip.audio)
-        beats_source = "librosa beat tracker (EDGE/Lodge get_music_beat_fromwav)"
-    sil = np.zeros((0, 2), np.int64) if m.silence is None else np.asarray(m.silence, np.int64).reshape(-1, 2)
-    return Track(clip, load_audio(clip.audio), np.asarray(m.joints, np.float32), np.sort(beats),
-                 None if m.downbeats is None else np.asarray(m.downbeats).reshape(-1).astype(np.int64), sil, extra,
-                 beats_source)
-
-
-# ----------------------------------------------------------------------------------- engines
-def resolve_bundle(checkpoint):
-    """A loaded Bundle from a directory, None (the shipped default) or a Bundle."""
-    from core.model.bundle import Bundle, load_bundle
-
-    return checkpoint if isinstance(checkpoint, Bundle) else load_bundle(checkpoint)
-
-
-def checkpoint_name(checkpoint) -> str:
-    from core.model.bundle import Bundle
-
-    if isinstance(checkpoint, Bundle):
-        return str(checkpoint.checkpoint_dir) if checkpoint.checkpoint_dir is not None else "in-memory bundle"
-    return str(checkpoint) if checkpoint is not None else "default"
-
-
-def make_engine(bundle, controls: Controls | None = None) -> Engine:
-    """An Engine on a virtual clock with its own (empty) audio program."""
-    from core.audio.clock import VirtualClock
-    from core.audio.program import AudioProgram
-
-    return Engine(bundle, program=AudioProgram(), clock=VirtualClock(), controls=controls or Controls())
-
-
-def check_controls(bundle, controls: Controls) -> None:
-    """Refuse (rather than silently replace) an encoder the checkpoint has no model for."""
-    if controls.encoder not in bundle.denoisers:
-        raise ValueError(f"the checkpoint has no diffusion model for music encoder {controls.encoder!r} "
-                         f"(it has {sorted(bundle.denoisers)})")
-
-
-def warm_up(bundle, ticks: int = 45) -> None:
-    """Run each diffusion model and music encoder for ``ticks`` ticks of silence, so that one-off
-    costs (first torch calls, librosa's JIT) do not land in the first row's tick times."""
-    for kind in bundle.denoisers:
-        make_engine(bundle, Controls(encoder=kind)).run_offline(ticks)
-
-
-StreamFactory = Callable[[Any, Controls], Any]  # (bundle, controls) -> an Engine-like object
-
-
-def _log(verbose: bool, msg: str) -> None:
-    if verbose:
-        print(f"[eval] {msg}", file=sys.stderr, flush=True)
-
-
-def _pcts(x: Sequence[float]) -> dict[str, float]:
-    a = np.asarray(x, dtype=np.float64)
-    if a.size == 0:
-        return {"tick_ms_p50": float("nan"), "tick_ms_p99": float("nan")}
-    return {"tick_ms_p50": float(np.median(a)), "tick_ms_p99": float(np.percentile(a, 99))}
-
-
-# ----------------------------------------------------------------------------------- protocol
 def generate_split(corpus_dir: str | Path, split: str = "test", out_dir: str | Path = "pred", checkpoint=None,
                    controls: Controls = Controls(), max_clips: int | None = None, seconds_cap: float | None = None,
                    seed: int = 0, stream_factory: StreamFactory | None = None, verbose: bool = False) -> list[Path]:
@@ -215,7 +94,7 @@ def generate_split(corpus_dir: str | Path, split: str = "test", out_dir: str | P
         meta = {
             "protocol": "streaming", "clip": clip.id, "split": clip.split, "checkpoint": checkpoint_name(checkpoint),
             "controls": dataclasses.asdict(eng.controls), "seed": ctl.seed, "latency_frames": int(eng.latency_frames),
-            "tick_ms": [round(float(t), 3) for t in ticks], **_pcts(ticks), "wall_s": wall,
+            "tick_ms": [round(float(t), 3) for t in ticks], **tick_percentiles(ticks), "wall_s": wall,
             "errors": list(eng.errors[-10:]), "n_errors": len(eng.errors), "runner": type(eng).__name__,
             "beats_source": tr.beats_source,
         }
@@ -231,7 +110,7 @@ def generate_split(corpus_dir: str | Path, split: str = "test", out_dir: str | P
         motion.audio = os.path.relpath(Path(clip.audio).resolve(), out.resolve())
         save_motion(path, motion)
         paths.append(path)
-        _log(verbose, f"{out.name}: {clip.id} {n} frames, tick p50 {meta['tick_ms_p50']:.1f} ms ({i + 1}/{len(clips)})")
+        log(verbose, f"{out.name}: {clip.id} {n} frames, tick p50 {meta['tick_ms_p50']:.1f} ms ({i + 1}/{len(clips)})")
     return paths
 
 
@@ -298,338 +177,5 @@ def timing_of(paths: Sequence[Path]) -> dict[str, Any]:
         ctl = ctl or meta.get("controls")
         errs += int(meta.get("n_errors", 0))
     lat_f = max(lat) if lat else -1
-    return {**_pcts(ticks), "latency_frames": lat_f, "latency_ms": lat_f * 1000.0 / FPS, "controls": ctl,
+    return {**tick_percentiles(ticks), "latency_frames": lat_f, "latency_ms": lat_f * 1000.0 / FPS, "controls": ctl,
             "n_errors": errs}
-
-
-# ----------------------------------------------------------------------------------- responsiveness
-@dataclass(frozen=True)
-class Script:
-    """The scripted session of one responsiveness trial (seconds)."""
-
-    play_s: float = 10.0  # track A plays
-    mute_s: float = 6.0  # then silence
-    resume_s: float = 8.0  # then A again
-    switch_s: float = 10.0  # then an abrupt switch to track B
-
-    @property
-    def total_s(self) -> float:
-        return self.play_s + self.mute_s + self.resume_s + self.switch_s
-
-    def frames(self) -> dict[str, int]:
-        f = lambda s: int(round(s * FPS))  # noqa: E731
-        return {"mute": f(self.play_s), "resume": f(self.play_s + self.mute_s),
-                "switch": f(self.play_s + self.mute_s + self.resume_s), "end": f(self.total_s)}
-
-
-def _find_music_window(tr: Track, need: int, step: int = FPS) -> int | None:
-    """The first offset (frames) from which ``need`` frames of the track are free of silence,
-    or None if there is none."""
-    sil = tr.silent_mask()
-    n = len(sil)
-    if n < need:
-        return None if sil.any() else 0
-    c = np.concatenate([[0], np.cumsum(sil)])
-    for off in range(0, n - need + 1, step):
-        if c[off + need] - c[off] == 0:
-            return off
-    return None
-
-
-def _music_window(tr: Track, need: int, step: int = FPS) -> int:
-    """``_find_music_window``, or 0 if there is none (the track is then looped from its start)."""
-    off = _find_music_window(tr, need, step)
-    return 0 if off is None else off
-
-
-def _looped_beats(tr: Track, offset: int, start: int, n: int) -> np.ndarray:
-    """Beats of the track played from ``offset`` (frames), looped, placed at program frame
-    ``start``, within [start, start + n)."""
-    period = len(tr.audio) / HOP
-    out = []
-    k = 0
-    while k * period - offset < n + 1 and k < 1000:
-        b = tr.beats + k * period - offset
-        out.append(b[(b >= 0) & (b < n)])
-        k += 1
-    b = np.concatenate(out) if out else np.zeros(0)
-    return np.unique(np.round(b).astype(np.int64)) + int(start)
-
-
-def _stats(values: Sequence[float | None]) -> dict[str, Any]:
-    v = [float(x) for x in values if x is not None]
-    return {"mean": float(np.mean(v)) if v else None, "median": float(np.median(v)) if v else None,
-            "n": len(v), "n_never": sum(x is None for x in values), "per_trial": list(values)}
-
-
-def responsiveness(checkpoint, corpus_dir: str | Path, controls: Controls = Controls(), n_trials: int = 4,
-                   seed: int = 0, script: Script = Script(), split: str = "test", min_tempo_ratio: float = 1.15,
-                   return_joints: bool = False, stream_factory: StreamFactory | None = None,
-                   verbose: bool = False) -> dict[str, Any]:
-    """Scripted sessions on test tracks: track A for ``play_s``, muted for ``mute_s``, A again
-    for ``resume_s``, then an abrupt switch to a track B of a clearly different tempo for
-    ``switch_s``. Per trial (seed ``seed + k``, a different A/B pair where the split allows):
-
-    - ``stop_s``: after the mute, seconds until mean joint speed stays below 10% of the dancing
-      level (median speed over the second half of A's first play) for 0.25 s;
-      ``stop_s_gt_level``: the same against the corpus dancer's level on those frames of A
-      (``gt_dancing_level_mps``; ``dancing_level_over_gt`` says how calm the stream was), and
-      ``muted_speed_mps``, the median speed over the mute's last second;
-    - ``restart_s``: after the resume, seconds until it stays above 50% of that level;
-    - ``realign_beats`` / ``realign_s``: after the switch, B's beats (its annotated beats
-      placed at the switch) that pass before three consecutive motion beats each lie within
-      ±3 frames of one of them (``core.eval.streaming.beat_realign``; half time counts), and
-      the time of that beat; ``realign_beats_antiphase``, the same against B's beats shifted
-      by half a beat: the chance level of the count (a motion that follows B's beat aligns
-      later, or never, with the shifted grid);
-    - ``bas_before`` (A, resumed part) and ``bas_after`` (B) against the played beats.
-
-    Times are in music time (what the studio shows, its audio delayed by the latency); add
-    ``latency_s`` for the delay from a live input. ``None`` = did not happen within the part.
-    Track A is always from ``split``; with a single such track, B comes from val (or train).
-    Returns per-trial values, mean/median over trials, the speed curves and event frames."""
-    from core.audio.sources import ArraySource
-    from core.eval.metrics import PROTOCOLS, clip_bas
-    from core.eval.streaming import beat_realign, reaction_time
-    from core.motion.speed import mean_joint_speed
-    from core.generate import generate, schedule_events
-
-    if n_trials < 1:
-        raise ValueError(f"n_trials must be >= 1, got {n_trials}")
-    bundle = resolve_bundle(checkpoint)
-    if stream_factory is None:
-        check_controls(bundle, controls)
-    clips = corpus_clips(corpus_dir, split)
-    warns: list[str] = []
-    n_a = len(clips)
-    if n_a < 2:  # track B (only the switch target) may come from another split
-        for other in ("val", "train"):
-            try:
-                extra = [c for c in corpus_clips(corpus_dir, other) if c.id not in {x.id for x in clips}]
-            except ValueError:
-                continue
-            if extra:
-                clips = clips + extra
-                warns.append(f"only {n_a} {split} track(s) with audio: the switch targets (track B) come from "
-                             f"the {other} split")
-                break
-        if len(clips) < 2:
-            raise ValueError(f"responsiveness needs at least two tracks with audio (a {split} track and another to "
-                             f"switch to), found {len(clips)}")
-    tracks = [load_track(c) for c in clips]
-    ev = script.frames()
-    # Track A must play its whole part without a gap of its own (a silence in the track right
-    # after the resume would count as "does not restart"): prefer those that can.
-    ok = [i for i in range(n_a) if _find_music_window(tracks[i], ev["switch"]) is not None]
-    if ok and len(ok) < n_a:
-        warns.append(f"{n_a - len(ok)} of the {n_a} {split} tracks have no {ev['switch'] / FPS:.0f} s without a "
-                     f"silence: track A is drawn from the other {len(ok)}")
-        order = ok + [i for i in range(n_a) if i not in ok]
-        tracks = [tracks[i] for i in order] + tracks[n_a:]
-        clips = [clips[i] for i in order] + clips[n_a:]
-        n_a = len(ok)
-    bpm = np.array([t.bpm for t in tracks])
-    proto = PROTOCOLS["bailando"]
-    trials, curves, joints_out = [], [], []
-    for k in range(n_trials):
-        a = k % n_a
-        others = [j for j in range(len(tracks)) if j != a]
-        # B, too, should play its part without a silence of its own where one can
-        others = [j for j in others if _find_music_window(tracks[j], ev["end"] - ev["switch"]) is not None] or others
-        contrast = [abs(np.log(max(bpm[j], 1e-6) / max(bpm[a], 1e-6))) for j in others]
-        order = [others[i] for i in np.argsort(contrast)[::-1]]
-        b = order[(k // n_a) % len(order)]
-        ratio = float(max(bpm[a], bpm[b]) / max(min(bpm[a], bpm[b]), 1e-6))
-        if ratio < min_tempo_ratio:
-            warns.append(f"trial {k}: tempo contrast {bpm[a]:.0f} vs {bpm[b]:.0f} bpm is below {min_tempo_ratio:g}x "
-                         f"(no test track pair differs more)")
-        TA, TB = tracks[a], tracks[b]
-        off_a = _music_window(TA, ev["switch"])
-        off_b = _music_window(TB, ev["end"] - ev["switch"])
-        sources = [ArraySource(TA.audio[off_a * HOP:], name=TA.clip.id, loop=True),
-                   ArraySource(TB.audio[off_b * HOP:], name=TB.clip.id, loop=True)]
-        events = schedule_events(2, [ev["switch"] / FPS], [(ev["mute"] / FPS, ev["resume"] / FPS)])
-        ctl = dataclasses.replace(controls, seed=int(seed) + k)
-        eng = stream_factory(bundle, ctl) if stream_factory is not None else make_engine(bundle, ctl)
-        frames, _ = generate(eng, sources, script.total_s, events)
-        joints = np.stack([f.joints for f in frames]).astype(np.float64)
-        speed = mean_joint_speed(joints)
-        m, r, s, e = ev["mute"], ev["resume"], ev["switch"], ev["end"]
-        lo = m - max(1, m // 2)  # the dancing level: the second half of A's first play
-        level = float(np.median(speed[lo:m]))
-        res: dict[str, Any] = {"trial": k, "seed": ctl.seed, "track_a": TA.clip.id, "track_b": TB.clip.id,
-                               "bpm_a": float(bpm[a]), "bpm_b": float(bpm[b]), "tempo_ratio": ratio,
-                               "offset_a_s": off_a / FPS, "offset_b_s": off_b / FPS, "dancing_level_mps": level}
-        if level > 0:
-            st = reaction_time(speed[:r], m, "stop", level=level, thresh=0.1)
-            rs = reaction_time(speed[:s], r, "start", level=level, thresh=0.5)
-        else:
-            st = rs = None
-            warns.append(f"trial {k}: the body does not move before the mute (dancing level 0)")
-        res["stop_s"] = None if st is None else st / FPS
-        res["restart_s"] = None if rs is None else rs / FPS
-        muted = float(np.median(speed[max(m, r - FPS):r]))
-        res["muted_speed_ratio"] = muted / level if level > 0 else None
-        res["muted_speed_mps"] = muted
-        # The corpus dancer's level on the same frames of track A: a calm stream has a low level
-        # of its own, and 10 % of it can sit below the idle sway of standing still.
-        gt_speed = mean_joint_speed(np.asarray(TA.joints, np.float64))
-        gt_win = gt_speed[np.arange(off_a + lo, off_a + m) % len(gt_speed)]
-        gt_level = float(np.median(gt_win))
-        res["gt_dancing_level_mps"] = gt_level
-        res["dancing_level_over_gt"] = level / gt_level if gt_level > 0 else None
-        st_gt = reaction_time(speed[:r], m, "stop", level=gt_level, thresh=0.1) if gt_level > 0 else None
-        res["stop_s_gt_level"] = None if st_gt is None else st_gt / FPS
-        beats_b = _looped_beats(TB, off_b, s, e - s)
-        beats_a = _looped_beats(TA, off_a, 0, s)
-        ra = beat_realign(joints[:e], beats_b, s)
-        res["realign_beats"] = ra
-        after = beats_b[beats_b >= s]
-        res["realign_s"] = None if ra is None or ra >= len(after) else float((after[ra] - s) / FPS)
-        period = float(np.median(np.diff(after))) if len(after) > 1 else 0.0
-        res["realign_beats_antiphase"] = (beat_realign(joints[:e], np.round(after + period / 2).astype(np.int64), s)
-                                          if period > 0 else None)
-        for name, lo, hi, bt in (("bas_before", r, s, beats_a), ("bas_after", s, e, beats_b)):
-            try:
-                res[name] = clip_bas(joints[lo:hi], bt[(bt >= lo) & (bt < hi)] - lo, proto)
-            except ValueError:
-                res[name] = None
-        res["tick_ms_p50"] = float(np.median([f.tick_ms for f in frames]))
-        res["latency_frames"] = int(eng.latency_frames)
-        trials.append(res)
-        curves.append(speed.astype(np.float32))
-        if return_joints:
-            joints_out.append(joints.astype(np.float32))
-        _log(verbose, f"responsiveness trial {k + 1}/{n_trials}: stop {res['stop_s']} s, restart {res['restart_s']} s, "
-                      f"realign {res['realign_beats']} beats")
-    lat = trials[0]["latency_frames"]
-    out: dict[str, Any] = {
-        "script": dataclasses.asdict(script), "events_frames": ev, "n_trials": n_trials,
-        "controls": dataclasses.asdict(controls), "latency_frames": lat, "latency_s": lat / FPS,
-        "stop_s": _stats([t["stop_s"] for t in trials]), "restart_s": _stats([t["restart_s"] for t in trials]),
-        "stop_s_gt_level": _stats([t["stop_s_gt_level"] for t in trials]),
-        "dancing_level_over_gt": _stats([t["dancing_level_over_gt"] for t in trials]),
-        "realign_beats": _stats([t["realign_beats"] for t in trials]),
-        "realign_s": _stats([t["realign_s"] for t in trials]),
-        "realign_beats_antiphase": _stats([t["realign_beats_antiphase"] for t in trials]),
-        "bas_before": _stats([t["bas_before"] for t in trials]), "bas_after": _stats([t["bas_after"] for t in trials]),
-        "trials": trials, "speed_curves": [np.round(c, 4).tolist() for c in curves], "fps": FPS, "warnings": warns,
-    }
-    if return_joints:
-        out["joints"] = joints_out
-    return out
-
-
-# ----------------------------------------------------------------------------------- long horizon
-EXPLOSION_M = 1.5  # a joint farther than this from the pelvis: the body has come apart
-
-
-def long_horizon(checkpoint, corpus_dir: str | Path, minutes: float = 30.0, block_minutes: float = 5.0,
-                 switch_s: float = 40.0, controls: Controls = Controls(), seed: int = 0, split: str = "test",
-                 return_joints: bool = False, stream_factory: StreamFactory | None = None,
-                 verbose: bool = False) -> dict[str, Any]:
-    """One continuous session of ``minutes``: the split's tracks in turn, each from its start for
-    ``switch_s`` seconds (or its length), abrupt switches in between. Per block of
-    ``block_minutes``: mean root height, joint speed mean/p95, foot skating, % frames within the
-    body limits and within the joints' ranges of motion, travel from the start
-    (``core.eval.streaming.drift_blocks``), floor penetration (share of frames with a
-    joint > 2 cm under the floor, lowest joint), BAS against the played beats, the "frozen"
-    share (frames with music whose mean joint speed is under 10% of block 1's median), the largest
-    joint distance from the pelvis (``exploded`` above 1.5 m) and tick_ms p50/p99."""
-    from core.audio.sources import ArraySource
-    from core.eval.metrics import PROTOCOLS, clip_bas
-    from core.eval.streaming import drift_blocks
-    from core.motion.speed import mean_joint_speed
-
-    if minutes <= 0 or block_minutes <= 0:
-        raise ValueError(f"minutes and block_minutes must be positive, got {minutes}, {block_minutes}")
-    bundle = resolve_bundle(checkpoint)
-    if stream_factory is None:
-        check_controls(bundle, controls)
-    tracks = [load_track(c) for c in corpus_clips(corpus_dir, split)]
-    n = int(round(minutes * 60 * FPS))
-    seg_max = max(1, int(round(switch_s * FPS)))
-    # playlist: (start frame, track, length)
-    plan, t, i = [], 0, 0
-    while t < n:
-        tr = tracks[i % len(tracks)]
-        L = min(seg_max, tr.audio_frames, n - t)
-        if L <= 0:
-            raise ValueError(f"track {tr.clip.id!r} has no audio")
-        plan.append((t, i % len(tracks), L))
-        t += L
-        i += 1
-    beats, playing = [], np.zeros(n, dtype=bool)
-    for start, j, L in plan:
-        tr = tracks[j]
-        b = tr.beats[(tr.beats >= 0) & (tr.beats < L)]
-        beats.append(b + start)
-        playing[start:start + L] = ~tr.silent_mask(L)
-    beats = np.concatenate(beats) if beats else np.zeros(0, np.int64)
-    ctl = dataclasses.replace(controls, seed=int(seed))
-    eng = stream_factory(bundle, ctl) if stream_factory is not None else make_engine(bundle, ctl)
-    joints = np.zeros((n, 22, 3), np.float32)
-    rotations = np.zeros((n, 22, 3, 3), np.float32)
-    tick_ms = np.full(n, np.nan)
-    got = np.zeros(n, dtype=bool)
-    pending = list(plan)
-    t0 = time.perf_counter()
-    tau = 0
-    limit = n + eng.latency_frames + 40
-    while not got.all() and tau < limit:
-        if pending and pending[0][0] <= tau:
-            _, j, _ = pending.pop(0)
-            eng.program.set_source(ArraySource(tracks[j].audio, name=tracks[j].clip.id))
-        elif tau == n:
-            from core.audio.sources import SilenceSource
-
-            eng.program.set_source(SilenceSource())
-        for f in eng.tick():
-            if 0 <= f.index < n:
-                joints[f.index] = f.joints
-                rotations[f.index] = f.rotations
-                tick_ms[f.index] = f.tick_ms
-                got[f.index] = True
-        tau += 1
-        if verbose and tau % (60 * FPS) == 0:
-            _log(True, f"long horizon: {tau / FPS / 60:.0f}/{minutes:g} min of music, "
-                       f"{time.perf_counter() - t0:.0f} s wall")
-    if not got.all():
-        raise RuntimeError(f"the stream emitted {int(got.sum())} of {n} frames")
-    wall = time.perf_counter() - t0
-    block_s = block_minutes * 60.0
-    blocks = drift_blocks(joints, block_s=block_s, rotations=rotations)
-    speed = mean_joint_speed(joints)
-    nb = max(1, int(round(block_s * FPS)))
-    p1 = speed[:nb][playing[:nb]]
-    level1 = float(np.median(p1)) if p1.size else float(np.median(speed[:nb]))
-    proto = PROTOCOLS["bailando"]
-    lowest = joints[:, :, 1].min(axis=1)
-    reach = np.linalg.norm(joints - joints[:, :1], axis=-1).max(axis=1)
-    for bi, blk in enumerate(blocks):
-        a, b = bi * nb, min(n, (bi + 1) * nb)
-        play = playing[a:b]
-        bb = beats[(beats >= a) & (beats < b)] - a
-        try:
-            blk["bas"] = clip_bas(joints[a:b].astype(np.float64), bb, proto)
-        except ValueError:
-            blk["bas"] = None
-        blk["frozen_pct"] = float(100.0 * np.mean(speed[a:b][play] < 0.1 * level1)) if play.any() and level1 > 0 else None
-        blk["music_pct"] = float(100.0 * play.mean())
-        blk["floor_penetration_pct"] = float(100.0 * np.mean(lowest[a:b] < -0.02))
-        blk["max_joint_from_root_m"] = float(reach[a:b].max())
-        blk["exploded"] = bool(reach[a:b].max() > EXPLOSION_M or not np.isfinite(joints[a:b]).all())
-        blk["block"] = bi + 1
-        blk.update(_pcts(tick_ms[a:b]))
-    out: dict[str, Any] = {
-        "minutes": minutes, "block_minutes": block_minutes, "switch_s": switch_s, "n_frames": n,
-        "n_switches": len(plan) - 1, "tracks": [tracks[j].clip.id for _, j, _ in plan[: len(tracks)]],
-        "controls": dataclasses.asdict(eng.controls), "seed": ctl.seed, "latency_frames": int(eng.latency_frames),
-        "block1_speed_level": level1, "blocks": blocks, **_pcts(tick_ms), "wall_s": wall,
-        "rtf": float(np.nanmedian(tick_ms)) / (1000.0 / FPS), "n_errors": len(eng.errors),
-        "errors": list(eng.errors[-5:]),
-        "speed_per_s": np.round(speed[: len(speed) // FPS * FPS].reshape(-1, FPS).mean(1), 4).tolist(),
-    }
-    if return_joints:
-        out["joints"] = joints
-    return out

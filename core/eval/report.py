@@ -33,8 +33,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from core.engine import FPS, Controls
-from core.eval import protocol as P
+from core.data.index import corpus_clips, read_index
+from core.engine import Controls
+from core.eval.engines import checkpoint_name, resolve_bundle
+from core.eval.long_horizon import long_horizon
+from core.eval.responsiveness import Script, responsiveness
+from core.timebase import FPS
 
 # The paper's numbers (AIST++ ablation table, and its GT rows), for the comparison paragraph.
 PAPER_AIST_ABLATION = {
@@ -76,7 +80,7 @@ class ReportSettings:
     max_clips: int | None = None
     seconds_cap: float | None = None
     n_trials: int = 4
-    script: P.Script = P.Script()
+    script: Script = Script()
     minutes: float = 30.0
     block_minutes: float = 5.0
     switch_s: float = 40.0
@@ -84,7 +88,7 @@ class ReportSettings:
 
 
 def quick_settings() -> ReportSettings:
-    return ReportSettings(max_clips=2, seconds_cap=1.5, n_trials=1, script=P.Script(1.5, 1.0, 1.0, 1.5),
+    return ReportSettings(max_clips=2, seconds_cap=1.5, n_trials=1, script=Script(1.5, 1.0, 1.0, 1.5),
                           minutes=0.1, block_minutes=0.025, switch_s=3.0)
 
 
@@ -683,8 +687,8 @@ def _previous_report(out: Path, refresh: Sequence[str], checkpoint, quick: bool,
         raise ValueError(f"{path}: not a report's results.json ({e})") from None
     if missing:
         raise ValueError(f"{path}: not a report's results.json (no {', '.join(missing)})")
-    if prev["checkpoint"] != P.checkpoint_name(checkpoint):
-        raise ValueError(f"{path} reports checkpoint {prev['checkpoint']!r}, not {P.checkpoint_name(checkpoint)!r}: "
+    if prev["checkpoint"] != checkpoint_name(checkpoint):
+        raise ValueError(f"{path} reports checkpoint {prev['checkpoint']!r}, not {checkpoint_name(checkpoint)!r}: "
                          "refresh it with the same --checkpoint, or make a new report")
     if bool(prev.get("quick")) != bool(quick):
         raise ValueError(f"{path} is {'a' if prev.get('quick') else 'not a'} --quick report: refresh it the same way")
@@ -701,7 +705,7 @@ def _settings_from(d: dict) -> ReportSettings:
     known = {f.name for f in dataclasses.fields(ReportSettings)}
     d = {k: v for k, v in d.items() if k in known}
     if isinstance(d.get("script"), dict):
-        d["script"] = P.Script(**d["script"])
+        d["script"] = Script(**d["script"])
     if d.get("windows") is not None:
         d["windows"] = tuple(d["windows"])
     return ReportSettings(**d)
@@ -719,8 +723,8 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
             raise ValueError(f"--minutes must be positive, got {minutes}")
         st = dataclasses.replace(st, minutes=float(minutes), block_minutes=min(st.block_minutes, float(minutes)))
     data = Path(data)
-    index = P.read_index(data)
-    test = P.corpus_clips(data, "test")  # clear errors before any model is loaded
+    index = read_index(data)
+    test = corpus_clips(data, "test")  # clear errors before any model is loaded
     out = Path(out)
     ck_dir = _checkpoint_dir(checkpoint)
     digest = checkpoint_digest(ck_dir) if ck_dir is not None and ck_dir.is_dir() else None
@@ -731,8 +735,8 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
         st = dataclasses.replace(kept, **{k: getattr(st, k) for sec in todo for k in SECTION_SETTINGS[sec]})
     out.mkdir(parents=True, exist_ok=True)
     work = Path(work_dir) if work_dir is not None else None  # the ablations' clips; a temp dir unless given
-    bundle = P.resolve_bundle(checkpoint)
-    extra = {k: P.resolve_bundle(v) for k, v in (ablation_checkpoints or {}).items()}
+    bundle = resolve_bundle(checkpoint)
+    extra = {k: resolve_bundle(v) for k, v in (ablation_checkpoints or {}).items()}
     base = base_controls(bundle, controls)
     times: dict[str, float] = {}
     figs = dict(prev.get("figures") or {}) if prev is not None else {}
@@ -752,7 +756,7 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
 
     if "responsiveness" in todo:
         t = time.perf_counter()
-        resp = P.responsiveness(bundle, data, base, n_trials=st.n_trials, seed=seed, script=st.script,
+        resp = responsiveness(bundle, data, base, n_trials=st.n_trials, seed=seed, script=st.script,
                                 return_joints=True, verbose=verbose)
         times["responsiveness"] = time.perf_counter() - t
         joints0 = resp.pop("joints")[0]
@@ -763,7 +767,7 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
 
     if "long_horizon" in todo:
         t = time.perf_counter()
-        lh = P.long_horizon(bundle, data, minutes=st.minutes, block_minutes=st.block_minutes, switch_s=st.switch_s,
+        lh = long_horizon(bundle, data, minutes=st.minutes, block_minutes=st.block_minutes, switch_s=st.switch_s,
                             controls=base, seed=seed, verbose=verbose)
         times["long_horizon"] = time.perf_counter() - t
         figs["long_horizon"] = plot_long_horizon(lh, out / "long_horizon.png").name
@@ -784,8 +788,8 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
         ref_n = len(list(Path(abl["reference_dir"]).glob("*.npz")))
         res: dict[str, Any] = {
             "command": this_command, "created": now, "quick": bool(quick),
-            "checkpoint": P.checkpoint_name(checkpoint), "checkpoint_digest": digest,
-            "ablation_checkpoints": {k: P.checkpoint_name(v) for k, v in (ablation_checkpoints or {}).items()},
+            "checkpoint": checkpoint_name(checkpoint), "checkpoint_digest": digest,
+            "ablation_checkpoints": {k: checkpoint_name(v) for k, v in (ablation_checkpoints or {}).items()},
             "corpus": {"dir": str(data), "source": index.get("source", "?"), "n_test": len(test),
                        "n_test_used": min(len(test), st.max_clips or len(test)), "n_reference": ref_n},
             "seed": seed, "controls": dataclasses.asdict(base), "machine": machine, "work_dir": str(work),

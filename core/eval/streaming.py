@@ -64,7 +64,7 @@ def beat_realign(joints: np.ndarray, new_beats: np.ndarray, event_frame: int, to
     (σ = 5 frames) leaves no minimum per beat above ~4 Hz anyway, so "a motion beat at every
     music beat" would fail the ground truth itself. At fast tempi ±3 frames covers much of a
     beat, so a run of chance hits is likely; compare with the same count against the new
-    beats shifted by half a beat (``core.eval.protocol.responsiveness`` reports both)."""
+    beats shifted by half a beat (``core.eval.responsiveness.responsiveness`` reports both)."""
     beats = np.sort(np.asarray(new_beats, dtype=np.int64).reshape(-1))
     beats = beats[beats >= int(event_frame)]
     mb, _ = motion_beats(joint_positions(joints))

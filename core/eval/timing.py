@@ -30,7 +30,8 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
-from core.engine import FPS, Controls
+from core.engine import Controls
+from core.timebase import FPS
 
 
 @torch.no_grad()
@@ -51,7 +52,9 @@ def noise_level_sweep(checkpoint, corpus_dir: str | Path, levels: Sequence[float
     from core.audio import make_encoder
     from core.eval import metrics as M
     from core.eval.energy import gt_latents
-    from core.eval.protocol import corpus_clips, load_track, resolve_bundle
+    from core.data.index import corpus_clips
+    from core.eval.engines import resolve_bundle
+    from core.eval.tracks import load_track
 
     ks = [float(k) for k in levels]
     if not ks or min(ks) < 0.0 or max(ks) > 1.0:
@@ -133,7 +136,10 @@ def stop_after_silence(checkpoint, corpus_dir: str | Path, split: str | Sequence
     Returns per-event values, ``within_1s`` (count per mode) and ``median_s`` (None counts as
     never, so a median that is None means more than half never stopped)."""
     from core.eval.energy import _stream, gt_latents
-    from core.eval.protocol import HOP, check_controls, corpus_clips, load_track, resolve_bundle
+    from core.audio import HOP
+    from core.data.index import corpus_clips
+    from core.eval.engines import check_controls, resolve_bundle
+    from core.eval.tracks import load_track
     from core.eval.streaming import reaction_time
     from core.motion.speed import mean_joint_speed
     from core.engine import default_controls

@@ -79,7 +79,7 @@ def register(subparsers) -> None:
 def _controls(args):
     """The checkpoint's streaming defaults (what the studio starts with) with the flags on top."""
     from core.engine import default_controls
-    from core.eval.protocol import resolve_bundle
+    from core.eval.engines import resolve_bundle
 
     changes = {k: getattr(args, k) for k in ("sampler", "encoder", "window", "guidance") if getattr(args, k) is not None}
     return default_controls(resolve_bundle(args.checkpoint), **changes)
@@ -177,7 +177,8 @@ def handler(args: argparse.Namespace) -> int:
         from core.eval.protocol import generate_split, link_reference, protocol_for, timing_of
 
         from core.eval.ablations import base_controls
-        from core.eval.protocol import corpus_clips, resolve_bundle
+        from core.data.index import corpus_clips
+        from core.eval.engines import resolve_bundle
 
         import torch
 
