@@ -120,7 +120,7 @@ def test_refresh_reruns_one_section_and_keeps_the_others(setup, tmp_path, capsys
 
 
 def test_comparison_paragraph_states_the_measured_numbers():
-    from core.eval.report import comparison_paragraph
+    from core.eval.report_paper import comparison_paragraph
 
     def row(group, name, **m):
         return {"group": group, "setting": name, "latency_frames": 10, "tick_ms_p50": 20.0, **m}

@@ -10,7 +10,9 @@
 - ``core.eval.responsiveness``: mute / resume / tempo switch; ``core.eval.long_horizon``: per-block drift.
 - ``core.eval.ablations``: the paper's ablation rows on the streaming protocol (encoder, guidance, window,
   extra checkpoints, the AR baseline via ``ARStream``, GT ceiling and shuffled-music floor).
-- ``core.eval.report``: ``discoforcing eval report``: README.md, results.json and figures.
+- ``core.eval.report``: ``discoforcing eval report``: runs the sections and writes README.md, results.json and
+  figures, through ``report_tables`` (Markdown), ``report_figures`` (PNG), ``report_paper`` (the paper's numbers
+  and the comparison paragraph) and ``report_readme`` (the README).
 
 Each reference quirk that is reproduced is documented where it is reproduced (search "QUIRK").
 """
