@@ -67,6 +67,12 @@ def test_quick_report_writes_readme_results_and_figures(setup, capsys):
     assert set(res["responsiveness"]) >= {"stop_s", "restart_s", "realign_beats", "speed_curves", "trials"}
     assert len(res["long_horizon"]["blocks"]) == 4
     assert "NOT comparable" in res["comparison"] and res["comparison"] in readme
+    # the stream's controls and model in the paper's names, from what was run
+    c = res["controls"]
+    assert (f"guidance scale ω = {c['guidance']:.2f}" in readme and f"window l = {c['window']} tokens" in readme
+            and f"l_ctx = {c['l_ctx']} and l_hist = {c['l_hist']}" in readme)
+    T = res["model"]["T"]
+    assert T == 24 and f"attends to T = {T} tokens" in readme
     text = json.dumps(res)
     assert "NaN" not in text and "Infinity" not in text
 
@@ -166,3 +172,23 @@ def test_cli_protocol_generates_and_scores(setup, tmp_path, capsys):
     assert r["n_pred_clips"] == 2 and r["latency_frames"] == 4 and r["reference_split"] == "train"
     assert {"fid_k", "fid_g", "div_k", "div_g", "bas", "fsr", "pfc", "tick_ms_p50"} <= set(r)
     assert sorted(p.name for p in out.glob("*.npz")) == ["c2.npz", "c3.npz"]
+
+
+def test_streamed_model_reads_T_and_the_schedule_mix(tmp_path):
+    from types import SimpleNamespace
+
+    from core.eval.report import streamed_model
+    from core.eval.report_readme import controls_lines
+
+    bundle = SimpleNamespace(denoisers={"vqpae": SimpleNamespace(cfg=SimpleNamespace(max_tokens=28))})
+    (tmp_path / "df_vqpae.json").write_text(json.dumps(
+        {"kind": "denoiser", "schedule": {"p_random": 0.2, "p_mono": 0.4, "p_trap": 0.4}, "train_schedule": "hybrid"}))
+    m = streamed_model(bundle, "vqpae", tmp_path)
+    assert m == {"encoder": "vqpae", "T": 28, "train_schedule": "hybrid",
+                 "schedule": {"random": 0.2, "monotonic": 0.4, "trapezoid": 0.4}}
+    assert streamed_model(bundle, "vqpae", None) == {"encoder": "vqpae", "T": 28}
+    lines = controls_lines({"controls": {"guidance": 1.0, "window": 10, "steps": 1, "l_ctx": 8, "l_hist": 8,
+                                         "sampler": "tg", "encoder": "vqpae"}, "model": m})
+    assert "ω = 1.00" in lines[0] and "10 denoising steps" in lines[0] and "v = v_hist + ω (v_cond − v_hist)" in lines[0]
+    assert "T = 28 tokens" in lines[1] and "random 20 %, monotonic 40 %, trapezoid 40 %" in lines[1]
+    assert controls_lines({}) == []

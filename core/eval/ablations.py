@@ -4,16 +4,17 @@ Every row generates the same test clips with the same seeds (clip i: seed + i) t
 engine and scores them with ``evaluate_dirs`` against one reference set (the train split):
 
 - Music encoder: librosa vs VQ-PAE (when the checkpoint has both diffusion models);
-- Guidance: CFG vs temporal guidance (TG);
-- Denoising steps: window length 5 / 10 / 20 (in FIFO diffusion forcing every token is refined
-  once per window position, so the window IS the number of denoising steps per token), with
+- Guidance: CFG vs temporal guidance (TG: v = v_hist + ω (v_cond − v_hist), the paper's Alg. 1);
+- Denoising steps (the paper's "Time-steps"): window l = 5 / 10 / 20 (in FIFO diffusion forcing every
+  token is refined once per window position, so l IS the number of denoising steps per token), with
   per-tick compute (tick ms) and the algorithmic latency (frames);
-- extra checkpoints (``name=DIR``: e.g. a random-only-schedule or a v-prediction model);
+- extra checkpoints (``name=DIR``: e.g. a model trained on the random schedule only instead of the
+  hybrid random / monotonic / trapezoid mix);
 - the non-diffusion AR baseline (``Bundle.ar``), streamed by ``ARStream``;
 - GT: the test split's own motion scored like a method (the ceiling), and a floor: the same GT
   motion scored against another test clip's beats (shuffled music; BAS only).
 
-Rows sharing a setting (TG = VQ-PAE = window 10, as in the paper) are generated once.
+Rows sharing a setting (TG = VQ-PAE = l 10, as in the paper) are generated once.
 """
 from __future__ import annotations
 
@@ -115,13 +116,14 @@ class Setting:
 
 
 def base_controls(bundle, controls: Controls | None = None) -> Controls:
-    """The shipped design: VQ-PAE (if the checkpoint has it), TG, window 10 (clamped to the model)."""
+    """The shipped design: VQ-PAE (if the checkpoint has it), TG, window l = 10 (clamped to the model)."""
     c = controls or Controls()
     enc = c.encoder if c.encoder in bundle.denoisers else ("vqpae" if "vqpae" in bundle.denoisers else next(iter(bundle.denoisers)))
     return dataclasses.replace(c, encoder=enc, window=int(min(c.window, max_window(bundle))))
 
 
 def max_window(bundle) -> int:
+    """The largest window l the ablation tries: 20, or T - 4 for a model that attends to T tokens."""
     den = next(iter(bundle.denoisers.values()))
     return int(min(20, int(den.cfg.max_tokens) - 4))
 

@@ -35,7 +35,6 @@ import torch
 
 from core.audio import HOP
 from core.engine import Controls
-from core.model.primitives import stack_frames
 from core.timebase import FPS
 
 
@@ -58,8 +57,6 @@ def _stream(bundle, audio: np.ndarray, n: int, controls: Controls, latents: torc
 
     eng = make_engine(bundle, controls)
     eng.program.set_source(ArraySource(audio, name="clip"))
-    if latents is not None and eng.frames_per_token > 1:  # the clip's frames as the sampler's tokens
-        latents, offset = stack_frames(latents[offset:], eng.frames_per_token), 0
     frames = []
     while len(frames) < n:
         if latents is not None:

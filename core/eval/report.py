@@ -150,6 +150,22 @@ def _checkpoint_dir(checkpoint) -> Path | None:
     return Path(checkpoint)
 
 
+def streamed_model(bundle, encoder: str, checkpoint_dir: Path | None) -> dict[str, Any]:
+    """What the report says of the diffusion model it streams, in the paper's names: ``T`` (the
+    tokens it attends to) and, where its ``df_<encoder>.json`` records them, the shares of the
+    hybrid training schedule's three kinds (random / monotonic / trapezoid)."""
+    out: dict[str, Any] = {"encoder": encoder, "T": int(bundle.denoisers[encoder].cfg.max_tokens)}
+    meta_path = checkpoint_dir / f"df_{encoder}.json" if checkpoint_dir is not None else None
+    if meta_path is not None and meta_path.is_file():
+        meta = json.loads(meta_path.read_text())
+        sch = meta.get("schedule") or {}
+        if all(k in sch for k in ("p_random", "p_mono", "p_trap")):
+            out["schedule"] = {"random": sch["p_random"], "monotonic": sch["p_mono"], "trapezoid": sch["p_trap"]}
+        if meta.get("train_schedule"):
+            out["train_schedule"] = meta["train_schedule"]
+    return out
+
+
 def _previous_report(out: Path, refresh: Sequence[str], checkpoint, quick: bool, digest: str | None) -> dict[str, Any]:
     """The results.json a refresh keeps its other sections from, after checking that it is a
     report of the same checkpoint (same files) and kind (quick or not)."""
@@ -284,7 +300,7 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
             res["corpus"] = {**prev["corpus"], "n_test_used": min(len(test), st.max_clips or len(test)),
                              "n_reference": len(list(Path(abl["reference_dir"]).glob("*.npz")))}
     res.update({"settings": _jsonable(dataclasses.asdict(st)), "ablations": abl, "responsiveness": resp,
-                "long_horizon": lh, "figures": figs})
+                "long_horizon": lh, "figures": figs, "model": streamed_model(bundle, base.encoder, ck_dir)})
     res["comparison"] = comparison_paragraph(abl["rows"], resp, lh, str(index.get("source", "?")), res["corpus"]["n_test_used"])
     times["total"] = time.perf_counter() - t_start
     if prev is None:

@@ -20,6 +20,16 @@ def _plt():
     return plt
 
 
+def _save(fig, path: Path, dpi: int) -> Path:
+    """Lay out, write and close ``fig``; returns ``path``."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def plot_latency_vs_steps(rows: Sequence[dict], path: Path) -> Path | None:
     steps = sorted([r for r in rows if r["group"] == "Denoising steps" and r.get("window")], key=lambda r: r["window"])
     if not steps:
@@ -32,14 +42,14 @@ def plot_latency_vs_steps(rows: Sequence[dict], path: Path) -> Path | None:
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4.4))
     a.errorbar(w, p50, yerr=[np.zeros_like(p50), np.maximum(p99 - p50, 0)], marker="o", capsize=4,
                label="compute per tick (p50, bar to p99)")
-    a.plot(w, lat, marker="s", label="algorithmic latency (window × 33.3 ms)")
+    a.plot(w, lat, marker="s", label="algorithmic latency (l × 33.3 ms)")
     a.axhline(1000.0 / FPS, color="red", ls="--", lw=1, label="real-time budget 33.3 ms")
     a.set_yscale("log")
     from matplotlib.ticker import FuncFormatter
 
     a.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     a.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if f"{v:.0e}"[0] in "25" else ""))
-    a.set_xlabel("window length = denoising steps per token")
+    a.set_xlabel("window l (denoising steps per token)")
     a.set_ylabel("ms (log scale)")
     a.set_title("Latency vs denoising steps")
     a.set_xticks(w)
@@ -51,7 +61,7 @@ def plot_latency_vs_steps(rows: Sequence[dict], path: Path) -> Path | None:
     else:
         b.text(0.03, 0.95, "FID_k n/a (needs two or more test clips)", transform=b.transAxes, ha="left", va="top",
                color="C0", fontsize=8)
-    b.set_xlabel("window length = denoising steps per token")
+    b.set_xlabel("window l (denoising steps per token)")
     b.set_ylabel("FID_k", color="C0")
     b.set_xticks(w)
     b2 = b.twinx()
@@ -62,10 +72,7 @@ def plot_latency_vs_steps(rows: Sequence[dict], path: Path) -> Path | None:
     h1, l1 = b.get_legend_handles_labels()
     h2, l2 = b2.get_legend_handles_labels()
     b.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=120)
 
 
 def plot_reaction_curves(resp: dict, path: Path) -> Path:
@@ -96,10 +103,7 @@ def plot_reaction_curves(resp: dict, path: Path) -> Path:
     ax.set_xlim(0, t[-1])
     ax.set_ylim(bottom=0)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=120)
 
 
 def plot_pose_strips(joints: np.ndarray, events: dict, path: Path, half_s: float = 1.5, every: int = 6) -> Path:
@@ -142,10 +146,7 @@ def plot_pose_strips(joints: np.ndarray, events: dict, path: Path, half_s: float
         ax.set_ylabel("height (m)")
         ax.set_title(f"{name} at {e / FPS:.1f} s — poses every {every} frames from {offs[0] / FPS:+.1f} s to "
                      f"{offs[-1] / FPS:+.1f} s (side view: forward = right; grey = before the event)", fontsize=9, loc="left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=110)
 
 
 def plot_long_horizon(lh: dict, path: Path) -> Path:
@@ -166,7 +167,4 @@ def plot_long_horizon(lh: dict, path: Path) -> Path:
     ax.set_title(f"Long horizon: {lh['minutes']:g} min, a track switch every {lh['switch_s']:g} s")
     ax.set_ylim(bottom=0)
     ax.legend(fontsize=8, loc="upper right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=120)

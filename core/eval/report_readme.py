@@ -6,6 +6,28 @@ from pathlib import Path
 from core.eval.report_tables import fmt, long_horizon_table, metrics_table, responsiveness_table
 
 
+def controls_lines(res: dict) -> list[str]:
+    """The stream's controls and model in the paper's names (ω, l, l_ctx, l_hist, T, the schedules)."""
+    c, m = res.get("controls") or {}, res.get("model") or {}
+    if not c:
+        return []
+    guided = ("temporal guidance (TG): v = v_hist + ω (v_cond − v_hist), v_hist from the clean history under the "
+              "monotonic schedule without music, v_cond from the trapezoid-noised history with music"
+              if c.get("sampler") == "tg" else "classifier-free guidance (CFG)")
+    lines = [f"- Stream controls (the paper's names; the studio's knobs): guidance scale ω = {fmt(c.get('guidance'))}, "
+             f"window l = {c.get('window')} tokens (a token is refined at each of its l window positions: "
+             f"{int(c.get('window') or 0) * int(c.get('steps') or 1)} denoising steps), l_ctx = {c.get('l_ctx')} and l_hist = {c.get('l_hist')} (the trapezoid schedule's clean context "
+             f"before the window and its ramp of noised history, in tokens), {guided}; music encoder "
+             f"{c.get('encoder')}. The ablation rows change one of these at a time."]
+    if m.get("T") is not None:
+        s = m.get("schedule")
+        mix = (f"; trained on the hybrid schedule: random {100 * s['random']:.0f} %, monotonic {100 * s['monotonic']:.0f} %, "
+               f"trapezoid {100 * s['trapezoid']:.0f} % of batches (noise levels k in [0, 1] per token)" if s else "")
+        lines.append(f"- The diffusion model attends to T = {m['T']} tokens (l of them in the window, the rest "
+                     f"history){mix}.")
+    return lines
+
+
 def write_readme(res: dict, out: Path) -> Path:
     rows = res["ablations"]["rows"]
     main_rows = [r for r in rows if r["group"] in ("Reference", "Ours", "Baseline", "Checkpoint")]
@@ -43,7 +65,8 @@ def write_readme(res: dict, out: Path) -> Path:
         "on AIST++ kinetic/geometric features (Bailando), BAS against the clip's annotated music beats (copied from the "
         "GT clip), FSR (Lodge), PFC (EDGE). Div → means closer to the GT row is better (the paper's →).",
         "- tick ms = wall time of one engine tick (music encoding + one sampler step + decode + FK) on this CPU, the "
-        "analogue of the paper's ms/frame; latency frames = the engine's algorithmic delay (the window length).",
+        "analogue of the paper's ms/frame; latency frames = the engine's algorithmic delay (the window length l).",
+        *controls_lines(res),
         "",
         "## Music-to-dance on the test split",
         "",

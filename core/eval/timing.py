@@ -65,11 +65,9 @@ def noise_level_sweep(checkpoint, corpus_dir: str | Path, levels: Sequence[float
     if encoder not in b.denoisers:
         raise ValueError(f"the checkpoint has no df_{encoder} (it has {sorted(b.denoisers)})")
     den = b.denoisers[encoder].eval()
-    if int(den.cfg.frames_per_token) != 1:
-        raise ValueError("noise_level_sweep works with one token per frame only")
     enc = make_encoder(encoder, b.music_checkpoint_dir)
-    W = int(den.cfg.window)
-    Hn = int(den.cfg.max_tokens) - W
+    W = int(den.cfg.window)  # the paper's l: tokens of one block
+    Hn = int(den.cfg.max_tokens) - W  # T - l: clean history tokens before the block
     n_max = int(round(seconds * FPS))
     clips = []
     for c in corpus_clips(corpus_dir, split)[:max_clips]:

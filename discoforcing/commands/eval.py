@@ -4,7 +4,8 @@
   generated clips against ground truth (``core.eval.evaluate.evaluate_dirs``): ``fid_k``, ``fid_g``,
   ``div_k``, ``div_g``, ``div_k_gt``, ``div_g_gt``, ``bas``, ``fsr``, ``pfc``, clip and frame counts, ``warnings``.
 - ``eval protocol --data CORPUS --out DIR [--checkpoint DIR] [--split test] [--max-clips N] [--seconds-cap S]
-  [--seed S] [--sampler tg|cfg] [--encoder vqpae|librosa] [--window L] [--guidance W] [--json]``: the streaming
+  [--seed S] [--sampler tg|cfg] [--encoder vqpae|librosa] [--window l] [--guidance ω] [--ctx l_ctx] [--hist l_hist]
+  [--json]``: the streaming
   protocol (``core.eval.protocol.generate_split``): the live engine on a virtual clock generates one clip per
   test clip into DIR (with the GT beats), then the metrics against the train split.
 - ``eval report --data CORPUS --out docs/report [--checkpoint DIR] [--quick] [--minutes M]
@@ -56,8 +57,14 @@ def register(subparsers) -> None:
     g.add_argument("--seed", type=int, default=0, help="clip i is generated with seed + i")
     g.add_argument("--sampler", choices=("tg", "cfg"), default=None, help="[protocol] guidance (default tg)")
     g.add_argument("--encoder", choices=("vqpae", "librosa"), default=None, help="[protocol] music encoder")
-    g.add_argument("--window", type=int, default=None, help="[protocol] window length (denoising steps)")
-    g.add_argument("--guidance", type=float, default=None, help="[protocol] guidance weight")
+    g.add_argument("--window", type=int, default=None, metavar="l",
+                   help="[protocol, report, energy] the window l: tokens denoised together, = denoising steps per token")
+    g.add_argument("--guidance", type=float, default=None, metavar="ω",
+                   help="[protocol, report, energy] the guidance scale ω (v = v_hist + ω (v_cond − v_hist))")
+    g.add_argument("--ctx", type=int, default=None, metavar="l_ctx",
+                   help="[protocol, report, energy] l_ctx: clean context tokens before the window (trapezoid schedule)")
+    g.add_argument("--hist", type=int, default=None, metavar="l_hist",
+                   help="[protocol, report, energy] l_hist: tokens over which older history is noised (trapezoid schedule)")
     g.add_argument("--quick", action="store_true", help="[report] a tiny smoke run (numbers mean nothing)")
     g.add_argument("--minutes", type=float, default=None, help="[report] long-horizon session length (default 30)")
     g.add_argument("--trials", type=int, default=None, help="[report] responsiveness trials (default 4)")
@@ -81,7 +88,9 @@ def _controls(args):
     from core.engine import default_controls
     from core.eval.engines import resolve_bundle
 
-    changes = {k: getattr(args, k) for k in ("sampler", "encoder", "window", "guidance") if getattr(args, k) is not None}
+    names = {"sampler": "sampler", "encoder": "encoder", "window": "window", "guidance": "guidance", "ctx": "l_ctx",
+             "hist": "l_hist"}
+    changes = {key: getattr(args, arg) for arg, key in names.items() if getattr(args, arg) is not None}
     return default_controls(resolve_bundle(args.checkpoint), **changes)
 
 
@@ -109,7 +118,7 @@ def _report_command(args: argparse.Namespace) -> str:
 
     cmd = ["discoforcing", "eval", "report"]
     for opt in ("checkpoint", "data", "out", "minutes", "trials", "max_clips", "seconds_cap", "work", "protocol",
-                "sampler", "encoder", "window", "guidance"):
+                "sampler", "encoder", "window", "guidance", "ctx", "hist"):
         v = getattr(args, opt)
         if v is not None:
             cmd += [f"--{opt.replace('_', '-')}", f"{v:g}" if isinstance(v, float) else str(v)]
