@@ -1,6 +1,6 @@
 """``discoforcing robot report``: which dances of a corpus could a real G1 do unaided?
 
-For every clip of the chosen split(s) of a corpus (``index.json``, CONVENTIONS.md): retarget
+For every clip of the chosen split(s) of a corpus (``index.json``, read by ``core.data.index``): retarget
 (30 fps, mink), resample to 50 Hz, play it once in kinematic mode (the reference's own foot
 slip, penetration and self-contacts) and once in physics (default tracker: inverse dynamics
 + PD at 200 Hz, pelvis harness on; optionally also plain PD). Figures are aggregated per

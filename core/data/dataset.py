@@ -1,4 +1,4 @@
-"""Training data: clips of a corpus directory (index.json, see docs/CONVENTIONS.md).
+"""Training data: clips of a corpus directory (its index.json as ``core.data.index`` reads it).
 
 - ``load_corpus(data_dir, splits)`` -> list of ``Clip`` (272-D features, audio path).
 - ``FrameCrops``: random crops of normalized 272-D features (VAE training).

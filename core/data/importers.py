@@ -1,4 +1,4 @@
-"""Import AIST++ and FineDance into this project's corpus format (CONVENTIONS.md).
+"""Import AIST++ and FineDance into this project's corpus format (the layout ``core.data.index`` reads).
 
 Both importers write ``out/index.json`` and ``out/motion/<id>.npz`` (``core.motion.io`` schema,
 30 fps, canonicalized per clip: floor at the lowest foot joint, pelvis starting over the origin,
