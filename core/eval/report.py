@@ -1,7 +1,9 @@
 """``discoforcing eval report``: the evaluation report of a checkpoint on a corpus.
 
 Runs the streaming protocol and the ablations (``core.eval.ablations``), the responsiveness
-script and the long-horizon session (``core.eval.protocol``), then writes into ``out``:
+script (``core.eval.responsiveness``) and the long-horizon session (``core.eval.long_horizon``),
+then writes into ``out`` (tables, figures, the paragraph and the README each in a
+``report_*`` module of their own):
 
 - ``README.md``: metric tables in the paper's layout, the figures, the long-horizon blocks and a
   paragraph, generated from the measured numbers, on how they relate to the paper's tables;
