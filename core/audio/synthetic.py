@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import soundfile as sf
 
-from core.audio.io import HOP, SR
+from core.audio.io import SR
 
-FPS = SR // HOP
+from core.timebase import FPS
 
 
 def click_track(bpm: float, seconds: float, seed: int = 0, offset: float | None = None,

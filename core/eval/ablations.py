@@ -4,16 +4,17 @@ Every row generates the same test clips with the same seeds (clip i: seed + i) t
 engine and scores them with ``evaluate_dirs`` against one reference set (the train split):
 
 - Music encoder: librosa vs VQ-PAE (when the checkpoint has both diffusion models);
-- Guidance: CFG vs temporal guidance (TG);
-- Denoising steps: window length 5 / 10 / 20 (in FIFO diffusion forcing every token is refined
-  once per window position, so the window IS the number of denoising steps per token), with
+- Guidance: CFG vs temporal guidance (TG: v = v_hist + ω (v_cond − v_hist), the paper's Alg. 1);
+- Denoising steps (the paper's "Time-steps"): window l = 5 / 10 / 20 (in FIFO diffusion forcing every
+  token is refined once per window position, so l IS the number of denoising steps per token), with
   per-tick compute (tick ms) and the algorithmic latency (frames);
-- extra checkpoints (``name=DIR``: e.g. a random-only-schedule or a v-prediction model);
+- extra checkpoints (``name=DIR``: e.g. a model trained on the random schedule only instead of the
+  hybrid random / monotonic / trapezoid mix);
 - the non-diffusion AR baseline (``Bundle.ar``), streamed by ``ARStream``;
 - GT: the test split's own motion scored like a method (the ceiling), and a floor: the same GT
   motion scored against another test clip's beats (shuffled music; BAS only).
 
-Rows sharing a setting (TG = VQ-PAE = window 10, as in the paper) are generated once.
+Rows sharing a setting (TG = VQ-PAE = l 10, as in the paper) are generated once.
 """
 from __future__ import annotations
 
@@ -27,8 +28,12 @@ import numpy as np
 import torch
 
 from core.audio import HOP
-from core.engine import FPS, Controls, Frame
-from core.eval import protocol as P
+from core.data.index import corpus_clips
+from core.engine import Controls, Frame
+from core.eval.engines import log, make_engine, resolve_bundle, warm_up
+from core.eval.protocol import generate_split, link_reference, protocol_for, timing_of, write_gt_clips
+from core.eval.tracks import load_track
+from core.timebase import FPS
 
 METRICS = ("fid_k", "fid_g", "div_k", "div_g", "bas", "fsr", "pfc")
 
@@ -50,7 +55,7 @@ class ARStream:
         kind = str(self.ar.cfg.music_encoder)
         ctl = dataclasses.replace(controls, encoder=kind if kind in bundle.denoisers else next(iter(bundle.denoisers)))
         # An Engine provides the program, the rest latent and the decoder; its sampler is unused.
-        self._engine = P.make_engine(bundle, ctl)
+        self._engine = make_engine(bundle, ctl)
         self.program = self._engine.program
         enc = make_encoder(kind, self._engine.music_checkpoint)
         if int(enc.dim) != int(self.ar.cfg.music_dim):
@@ -111,13 +116,14 @@ class Setting:
 
 
 def base_controls(bundle, controls: Controls | None = None) -> Controls:
-    """The shipped design: VQ-PAE (if the checkpoint has it), TG, window 10 (clamped to the model)."""
+    """The shipped design: VQ-PAE (if the checkpoint has it), TG, window l = 10 (clamped to the model)."""
     c = controls or Controls()
     enc = c.encoder if c.encoder in bundle.denoisers else ("vqpae" if "vqpae" in bundle.denoisers else next(iter(bundle.denoisers)))
     return dataclasses.replace(c, encoder=enc, window=int(min(c.window, max_window(bundle))))
 
 
 def max_window(bundle) -> int:
+    """The largest window l the ablation tries: 20, or T - 4 for a model that attends to T tokens."""
     den = next(iter(bundle.denoisers.values()))
     return int(min(20, int(den.cfg.max_tokens) - 4))
 
@@ -178,19 +184,19 @@ def run_ablations(checkpoints: dict[str, Any] | Any, corpus_dir: str | Path, wor
         checkpoints = {"main": checkpoints}
     if "main" not in checkpoints:
         raise ValueError("checkpoints needs a 'main' entry")
-    bundles = {k: P.resolve_bundle(v) for k, v in checkpoints.items()}
+    bundles = {k: resolve_bundle(v) for k, v in checkpoints.items()}
     main = bundles["main"]
     work = Path(work_dir)
     work.mkdir(parents=True, exist_ok=True)
-    protocol = protocol or P.protocol_for(corpus_dir)
-    ref_dir, ref_used = P.link_reference(corpus_dir, reference_split, work / "reference")
+    protocol = protocol or protocol_for(corpus_dir)
+    ref_dir, ref_used = link_reference(corpus_dir, reference_split, work / "reference")
     extra = [k for k in checkpoints if k != "main"]
     settings = list(settings) if settings is not None else default_settings(main, controls, extra, windows)
     done: dict[tuple, tuple[Path, dict, dict]] = {}
     rows = []
     t_all = time.perf_counter()
     for b in bundles.values():
-        P.warm_up(b)
+        warm_up(b)
     for i, s in enumerate(settings):
         key = _key(s)
         if key not in done:
@@ -200,27 +206,27 @@ def run_ablations(checkpoints: dict[str, Any] | Any, corpus_dir: str | Path, wor
                 ctl = base_controls(b, ctl)  # an extra checkpoint may lack the main's encoder
             d = work / f"row{len(done):02d}_{''.join(ch if ch.isalnum() else '_' for ch in s.group + '_' + s.name)}"
             t0 = time.perf_counter()
-            paths = P.generate_split(corpus_dir, split, d, b, ctl, max_clips=max_clips, seconds_cap=seconds_cap,
+            paths = generate_split(corpus_dir, split, d, b, ctl, max_clips=max_clips, seconds_cap=seconds_cap,
                                      seed=seed, stream_factory=ar_factory if s.runner == "ar" else None, verbose=verbose)
             metrics = evaluate_dirs(d, ref_dir, protocol=protocol)
-            timing = P.timing_of(paths)
+            timing = timing_of(paths)
             timing["wall_s"] = time.perf_counter() - t0
             done[key] = (d, metrics, timing)
-            P._log(verbose, f"ablation {s.group} / {s.name}: fid_k {metrics['fid_k']}, bas {metrics['bas']}, "
+            log(verbose, f"ablation {s.group} / {s.name}: fid_k {metrics['fid_k']}, bas {metrics['bas']}, "
                             f"tick p50 {timing['tick_ms_p50']:.1f} ms ({timing['wall_s']:.0f} s)")
         d, metrics, timing = done[key]
         rows.append(_row(metrics, timing, s, s.group, s.name, dir=str(d), runner=s.runner, checkpoint=s.checkpoint,
                          wall_s=timing["wall_s"]))
     # GT ceiling and shuffled-music floor
     gt_dir = work / "gt_test"
-    gt_paths = P.write_gt_clips(corpus_dir, split, gt_dir, max_clips=max_clips, seconds_cap=seconds_cap)
+    gt_paths = write_gt_clips(corpus_dir, split, gt_dir, max_clips=max_clips, seconds_cap=seconds_cap)
     gt_metrics = evaluate_dirs(gt_dir, ref_dir, protocol=protocol)
     rows.insert(0, _row(gt_metrics, {}, None, "Reference", "Ground truth (test split)", dir=str(gt_dir), runner="gt"))
     if len(gt_paths) >= 2:
-        tracks = [P.load_track(c) for c in P.corpus_clips(corpus_dir, split)[: max_clips or None]]
+        tracks = [load_track(c) for c in corpus_clips(corpus_dir, split)[: max_clips or None]]
         rolled = [tracks[(j + 1) % len(tracks)].beats for j in range(len(tracks))]
         sh_dir = work / "gt_shuffled_music"
-        P.write_gt_clips(corpus_dir, split, sh_dir, max_clips=max_clips, seconds_cap=seconds_cap, beats_from=rolled)
+        write_gt_clips(corpus_dir, split, sh_dir, max_clips=max_clips, seconds_cap=seconds_cap, beats_from=rolled)
         sh = evaluate_dirs(sh_dir, ref_dir, protocol=protocol)
         floor = {k: None for k in METRICS}
         floor.update(bas=sh["bas"], n_pred_clips=sh["n_pred_clips"], n_pred_frames=sh["n_pred_frames"],

@@ -9,7 +9,7 @@ own music from ``offset_s`` on, twice per seed:
   are overwritten with the VAE latents of the clip's ground-truth motion at the same frames,
   so each emitted token is the model's continuation of real history.
 
-Mean joint speed (m/s, ``core.eval.streaming.mean_joint_speed``) per block of ``block_s``
+Mean joint speed (m/s, ``core.motion.speed.mean_joint_speed``) per block of ``block_s``
 seconds, for both and for the ground truth. If teacher-forced matches the ground truth while
 free-running falls behind, the energy is lost by feeding the model its own history (exposure
 bias), not by the music conditioning or the decoder. Teacher-forced speed also counts any
@@ -34,8 +34,8 @@ import numpy as np
 import torch
 
 from core.audio import HOP
-from core.engine import FPS, Controls
-from core.model.primitives import stack_frames
+from core.engine import Controls
+from core.timebase import FPS
 
 
 def gt_latents(bundle, clip) -> torch.Tensor:
@@ -52,13 +52,11 @@ def _stream(bundle, audio: np.ndarray, n: int, controls: Controls, latents: torc
             offset: int) -> tuple[np.ndarray, np.ndarray]:
     """(mean joint speed (n,), emitted normalized latents (n, Dz)) of one stream."""
     from core.audio.sources import ArraySource
-    from core.eval.protocol import make_engine
-    from core.eval.streaming import mean_joint_speed
+    from core.eval.engines import make_engine
+    from core.motion.speed import mean_joint_speed
 
     eng = make_engine(bundle, controls)
     eng.program.set_source(ArraySource(audio, name="clip"))
-    if latents is not None and eng.frames_per_token > 1:  # the clip's frames as the sampler's tokens
-        latents, offset = stack_frames(latents[offset:], eng.frames_per_token), 0
     frames = []
     while len(frames) < n:
         if latents is not None:
@@ -104,8 +102,10 @@ def energy_profile(checkpoint, corpus_dir: str | Path, split: str = "test", seco
     per-clip curves, the late/GT ratios (blocks after the first 10 s) and, per block, the
     emitted latents' spread as a share of the clip's own (``latent_spread_over_gt``) and their
     roughness next to the clip's (``latent_roughness``)."""
-    from core.eval.protocol import check_controls, corpus_clips, load_track, resolve_bundle
-    from core.eval.streaming import mean_joint_speed
+    from core.data.index import corpus_clips
+    from core.eval.engines import check_controls, resolve_bundle
+    from core.eval.tracks import load_track
+    from core.motion.speed import mean_joint_speed
 
     if block_s <= 0 or seconds < block_s:
         raise ValueError(f"need 0 < block_s <= seconds, got block_s={block_s}, seconds={seconds}")

@@ -30,7 +30,8 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
-from core.engine import FPS, Controls
+from core.engine import Controls
+from core.timebase import FPS
 
 
 @torch.no_grad()
@@ -51,7 +52,9 @@ def noise_level_sweep(checkpoint, corpus_dir: str | Path, levels: Sequence[float
     from core.audio import make_encoder
     from core.eval import metrics as M
     from core.eval.energy import gt_latents
-    from core.eval.protocol import corpus_clips, load_track, resolve_bundle
+    from core.data.index import corpus_clips
+    from core.eval.engines import resolve_bundle
+    from core.eval.tracks import load_track
 
     ks = [float(k) for k in levels]
     if not ks or min(ks) < 0.0 or max(ks) > 1.0:
@@ -62,11 +65,9 @@ def noise_level_sweep(checkpoint, corpus_dir: str | Path, levels: Sequence[float
     if encoder not in b.denoisers:
         raise ValueError(f"the checkpoint has no df_{encoder} (it has {sorted(b.denoisers)})")
     den = b.denoisers[encoder].eval()
-    if int(den.cfg.frames_per_token) != 1:
-        raise ValueError("noise_level_sweep works with one token per frame only")
     enc = make_encoder(encoder, b.music_checkpoint_dir)
-    W = int(den.cfg.window)
-    Hn = int(den.cfg.max_tokens) - W
+    W = int(den.cfg.window)  # the paper's l: tokens of one block
+    Hn = int(den.cfg.max_tokens) - W  # T - l: clean history tokens before the block
     n_max = int(round(seconds * FPS))
     clips = []
     for c in corpus_clips(corpus_dir, split)[:max_clips]:
@@ -133,8 +134,12 @@ def stop_after_silence(checkpoint, corpus_dir: str | Path, split: str | Sequence
     Returns per-event values, ``within_1s`` (count per mode) and ``median_s`` (None counts as
     never, so a median that is None means more than half never stopped)."""
     from core.eval.energy import _stream, gt_latents
-    from core.eval.protocol import HOP, check_controls, corpus_clips, load_track, resolve_bundle
-    from core.eval.streaming import mean_joint_speed, reaction_time
+    from core.audio import HOP
+    from core.data.index import corpus_clips
+    from core.eval.engines import check_controls, resolve_bundle
+    from core.eval.tracks import load_track
+    from core.eval.streaming import reaction_time
+    from core.motion.speed import mean_joint_speed
     from core.engine import default_controls
 
     if min_silence_s <= 0 or min_music_s < 1.5 or history_s < min_music_s or after_s <= 0:
