@@ -111,7 +111,7 @@ def test_checkpoint_roundtrip_and_validation(tmp_path, music):
     model = VQPAE(cfg)
     save_checkpoint(model, tmp_path / "ck")
     enc = make_encoder("vqpae", tmp_path / "ck")
-    assert enc.dim == 8 + 4 * 2
+    assert enc.dim == 8 + 4 * 2 + 1  # RVQ code, 4 per periodic channel, loudness
     assert np.array_equal(enc.encode_offline(music), VQPAEEncoder(model).encode_offline(music))
     meta = json.loads((tmp_path / "ck" / CONFIG_NAME).read_text())
     meta["config"]["latent"] = 12
@@ -163,7 +163,7 @@ def test_cli_features_and_probe(tmp_path, corpus, capsys):
     assert f.shape[1] == 38 and f.shape[0] == 45
     assert main(["music", "features", "--audio", str(tmp_path / "a.wav"), "--encoder", "vqpae",
                  "--out", str(out), "--json"]) == 0
-    assert np.load(out).shape[1] == 64
+    assert np.load(out).shape[1] == 65  # the default VQ-PAE: 32 + 4 x 8 + loudness
     (tmp_path / "bad.wav").write_text("hello")
     assert main(["music", "features", "--audio", str(tmp_path / "bad.wav"), "--out", str(out)]) == 2
     capsys.readouterr()

@@ -70,7 +70,7 @@ def test_root_and_acceleration_weights_enter_the_loss():
 
     torch.manual_seed(0)
     m = torch.randn(2, 12, 272)
-    base = MotionVAE(CFG)
+    base = MotionVAE(replace(CFG, w_root=1.0, w_acc=0.0))
     heavy = MotionVAE(replace(CFG, w_root=10.0, w_acc=1.0))
     heavy.load_state_dict(base.state_dict())
     g = lambda: torch.Generator().manual_seed(1)  # noqa: E731

@@ -23,18 +23,14 @@ PRESETS: dict[str, dict[str, Any]] = {
     # For tests and smoke runs: seconds on a CPU.
     "tiny": {
         "model": {"hidden": 32, "latent": 16, "vq_dim": 16, "n_codebooks": 2, "codebook_size": 32,
-                  "pae_channels": 4, "pae_window": 32, "decoder_hidden": 32, "dilations": (1, 2, 4, 8),
-                  "beat_weight": 1.0},
+                  "pae_channels": 4, "pae_window": 32, "decoder_hidden": 32, "dilations": (1, 2, 4, 8)},
         "steps": 30, "batch": 8, "windows": 4, "extra": 16, "lr": 2e-3, "val_every": 15, "val_batches": 2,
         "max_seconds": None,
     },
     # The shipped checkpoint: ~3-4 min for 2000 steps on 2 idle CPU cores; on a shared,
     # loaded machine the wall-clock cap (max_seconds) stops it early so it never passes ~8 min.
     "default": {
-        # F as a sub-bin spectral peak in the pulse band (45-210 bpm) over a 4.3 s window, and
-        # log2 F as the feature: tempo becomes linearly readable (see VQPAEConfig.pae_fft).
-        "model": {"pae_window": 128, "pae_fft": 512, "pae_fmin": 0.75, "pae_fmax": 3.5, "pae_sharpness": 4.0,
-                  "pae_hann": True, "pae_log_freq": True, "with_energy": True, "beat_weight": 1.0},
+        "model": {},  # VQPAEConfig's defaults
         "steps": 2000, "batch": 12, "windows": 3, "extra": 16, "lr": 2e-3, "val_every": 250, "val_batches": 4,
         "max_seconds": 420.0,
     },

@@ -55,6 +55,8 @@ WEIGHTS_NAME = "music.safetensors"
 
 @dataclass
 class VQPAEConfig:
+    """The defaults are the shipped encoder (``assets/checkpoints/default/music.json``)."""
+
     n_fft: int = 1024
     n_mels: int = 64
     hidden: int = 64
@@ -65,22 +67,23 @@ class VQPAEConfig:
     n_codebooks: int = 4
     codebook_size: int = 64
     pae_channels: int = 8  # K
-    pae_window: int = 64  # N frames (~2.1 s)
-    # Frequency F of a periodic channel: a power-weighted mean frequency (DeepPhase) over the
-    # window's spectrum. The defaults are that plain estimate over every non-DC bin; the shipped
-    # preset sharpens it into a sub-bin peak estimate inside the musical pulse band (Hann
-    # window, zero padding to pae_fft points, weights P^pae_sharpness over [pae_fmin, pae_fmax]
-    # Hz), which a linear probe can read tempo from; the plain mean is biased towards mid-band.
-    pae_fft: int = 0  # FFT length for F (0: the window length, no padding)
-    pae_fmin: float = 0.0  # Hz; 0: no lower limit (DC is always excluded)
-    pae_fmax: float = 0.0  # Hz; 0: up to Nyquist
-    pae_sharpness: float = 1.0  # exponent of the power weights (1: DeepPhase's mean frequency)
-    pae_hann: bool = False
-    pae_log_freq: bool = False  # feature log2(F / 2 Hz) instead of F / 4 (tempo is multiplicative)
+    pae_window: int = 128  # N frames (~4.3 s)
+    # Frequency F of a periodic channel: a power-weighted mean frequency over the window's
+    # spectrum. DeepPhase's plain estimate is pae_fft 0, pae_fmin/fmax 0, pae_sharpness 1, no
+    # Hann window; the shipped defaults sharpen it into a sub-bin peak estimate inside the
+    # musical pulse band (45-210 bpm: Hann window, zero padding to pae_fft points, weights
+    # P^pae_sharpness over [pae_fmin, pae_fmax] Hz), which a linear probe can read tempo from;
+    # the plain mean is biased towards mid-band.
+    pae_fft: int = 512  # FFT length for F (0: the window length, no padding)
+    pae_fmin: float = 0.75  # Hz; 0: no lower limit (DC is always excluded)
+    pae_fmax: float = 3.5  # Hz; 0: up to Nyquist
+    pae_sharpness: float = 4.0  # exponent of the power weights (1: DeepPhase's mean frequency)
+    pae_hann: bool = True
+    pae_log_freq: bool = True  # feature log2(F / 2 Hz) instead of F / 4 (tempo is multiplicative)
     # Append the front end's frame loudness (mean normalised log-mel of frame t) to c_t. The
     # learned branches look back 2-4 s (conv receptive field, PAE window), so on their own they
     # tell "the music just stopped" only seconds later; this one fixed number tells it at once.
-    with_energy: bool = False
+    with_energy: bool = True
     # Append the beat-anchored channel 0's phase at unit amplitude: cos, sin of psi and 2 psi
     # (psi = -2 pi phi_0, the beat phase now). In the [A cos, A sin] pair the phase is scaled by
     # a loudness-dependent A; at unit amplitude it is a clean clock for the denoiser, the 2 psi
@@ -107,7 +110,7 @@ class VQPAEConfig:
     # leaves each channel free to lock onto the beat, half of it or the bar (octave errors in
     # about a third of the frames); the anchor makes one channel the beat. 0 = autoencoder only;
     # windows without annotations (silence, imported clips without beats) are left out.
-    beat_weight: float = 0.0
+    beat_weight: float = 1.0
     decoder_hidden: int = 64
     commitment: float = 0.25
     ema_decay: float = 0.95

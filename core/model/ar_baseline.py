@@ -18,10 +18,12 @@ import torch.nn.functional as F
 
 @dataclass
 class ARConfig:
+    """The defaults are the shipped baseline (``assets/checkpoints/default/ar.json``)."""
+
     latent_dim: int = 32
-    music_dim: int = 64
+    music_dim: int = 65
     music_encoder: str = "vqpae"
-    hidden: int = 256
+    hidden: int = 192
     n_layers: int = 2
     input_noise: float = 0.1
 

@@ -53,16 +53,21 @@ PREDICTIONS = ("x0", "v", "edm")
 
 @dataclass
 class DenoiserConfig:
+    """The defaults are the shipped model (``assets/checkpoints/default/df_vqpae.json``); the
+    shipped librosa baseline differs in ``music_encoder``, ``music_dim`` and ``prediction``."""
+
     latent_dim: int = 32
-    music_dim: int = 64
+    music_dim: int = 65
     music_encoder: str = "vqpae"  # "vqpae" | "librosa"
-    d_model: int = 192
+    # Sized for the live tick on a slow 2-core CPU: d=96 x 4 layers over 28 tokens (history 18 +
+    # window 10), SiLU MLP; both guidance branches in one forward take ~2.3 ms there.
+    d_model: int = 96
     n_layers: int = 4
     n_heads: int = 4
     mlp_ratio: float = 2.0
-    mlp_act: str = "gelu_tanh"  # "gelu_tanh" | "silu" (silu: ~8x cheaper on CPU; the preset's choice)
-    max_tokens: int = 40  # training crop length = the longest buffer (history 30 + window 10)
-    prediction: str = "x0"  # "x0" | "v" | "edm"
+    mlp_act: str = "silu"  # "silu" | "gelu_tanh" (silu: ~8x cheaper on CPU)
+    max_tokens: int = 28  # training crop length = the longest buffer (history + window)
+    prediction: str = "v"  # "v" | "x0"
     k_min: float = 0.05  # clamp of k in v = (x - x0_hat) / max(k, k_min) (x0 only)
     sigma_data: float = 1.0  # std of the clean (normalized) latents, for prediction="edm"
     p_uncond: float = 0.15  # training dropout of the music condition to the null token

@@ -35,18 +35,20 @@ from scipy.special import erf as _erf
 
 @dataclass
 class VAEConfig:
+    """The defaults are the shipped model (``assets/checkpoints/default/vae.json``)."""
+
     feature_dim: int = 272
     latent_dim: int = 32
-    channels: int = 256
-    enc_layers: int = 3
+    channels: int = 128
+    enc_layers: int = 2
     enc_kernel: int = 3
     encoder_causal: bool = False
     dec_dilations: tuple[int, ...] = (1, 2, 4, 8, 1, 2)
     dec_kernel: int = 3
     kl_weight: float = 1e-3
-    w_vel: float = 0.5
-    w_acc: float = 0.0  # weight of the squared error of second differences (decoder jitter)
-    w_root: float = 1.0  # extra weight of the 8 root channels (0:8): their errors integrate into drift
+    w_vel: float = 1.0
+    w_acc: float = 4.0  # weight of the squared error of second differences (decoder jitter)
+    w_root: float = 10.0  # extra weight of the 8 root channels (0:8): their errors integrate into drift
 
     @property
     def receptive_field(self) -> int:

@@ -67,18 +67,17 @@ PRESETS: dict[str, Preset] = {
         rollout_train={e: TrainConfig(steps=6, batch=4, lr=1e-4, warmup=1, min_lr_frac=1.0, log_every=2, val_every=3,
                                       ckpt_every=3, val_batches=1) for e in ("vqpae", "librosa")},
         rollout=RolloutConfig(rows=2, streams=3, forced=3, free=10, min_free=8, every=2, reuse=1),
+        df_prediction={"librosa": "x0"},  # as the default's
     ),
     # Sized for a shared 2-core CPU: each stage has a wall-clock budget (see TrainConfig.time_budget_s)
     # and a step cap. Budgets: vae 10 min, df_vqpae 34 min (its validation loss still falls at
     # 24 min), its rollout fine-tune 10 min, df_librosa 10 min, ar 3 min (+ music ~2.5 min,
     # core.audio's) = ~70 min.
     "default": Preset(
-        vae=VAEConfig(channels=128, enc_layers=2, dec_dilations=(1, 2, 4, 8, 1, 2), w_vel=1.0, w_acc=4.0, w_root=10.0),
+        vae=VAEConfig(),
         vae_train=TrainConfig(steps=6000, batch=32, lr=1e-3, warmup=200, crop=64, val_every=500, ckpt_every=500,
                               time_budget_s=600),
-        # Sized for the live tick on a slow 2-core CPU: d=96 x 4 layers over 28 tokens (history 18 +
-        # window 10), SiLU MLP; both guidance branches in one forward take ~2.3 ms there.
-        df=DenoiserConfig(d_model=96, n_layers=4, n_heads=4, max_tokens=28, mlp_act="silu"),
+        df=DenoiserConfig(),
         schedule=ScheduleConfig(),
         df_train={
             "vqpae": TrainConfig(steps=40000, batch=32, lr=5e-4, warmup=300, p_short_crop=0.1, p_event_crop=0.25,
@@ -86,7 +85,7 @@ PRESETS: dict[str, Preset] = {
             "librosa": TrainConfig(steps=20000, batch=32, lr=5e-4, warmup=300, p_short_crop=0.1, p_event_crop=0.25,
                                    val_every=1000, ckpt_every=500, time_budget_s=600),
         },
-        ar=ARConfig(hidden=192),
+        ar=ARConfig(),
         ar_train=TrainConfig(steps=1500, batch=32, lr=1e-3, warmup=100, crop=64, p_event_crop=0.25, val_every=500,
                              ckpt_every=500, time_budget_s=180),
         # `train rollout` (a `train all` stage): 10 min at a constant small LR from the trained
@@ -94,10 +93,10 @@ PRESETS: dict[str, Preset] = {
         rollout_train={"vqpae": TrainConfig(steps=20000, batch=32, lr=1e-4, warmup=50, min_lr_frac=1.0, ema_decay=0.998,
                                             p_event_crop=0.25, val_every=1000, ckpt_every=500, time_budget_s=600)},
         rollout=RolloutConfig(),
-        # v-prediction + the rollout fine-tune for the shipped encoder: the pair keeps the corpus's
-        # energy free-running and stands still in a mute (README, "How good is it"). The librosa
-        # baseline has no rollout stage, and a v-model without one slides, so it stays x0.
-        df_prediction={"vqpae": "v"},
+        # v-prediction (the default) + the rollout fine-tune for the shipped encoder: the pair keeps
+        # the corpus's energy free-running and stands still in a mute. The librosa baseline has no
+        # rollout stage, and a v-model without one slides, so it is x0.
+        df_prediction={"librosa": "x0"},
     ),
 }
 # Motion-primitive tokens (core.model.primitives): the default recipe with one diffusion token per
