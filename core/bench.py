@@ -44,12 +44,9 @@ def bench_engine(seconds: float = 60.0, checkpoint=None, controls: Controls | No
     engine.program.set_source(ArraySource(audio, name="bench"))
     n = int(total_s * FPS)
     warm = min(60, n // 10)
-    tick, music, samp, dec, step_ms = [], [], [], [], []
+    tick, music, samp, dec = [], [], [], []
     for i in range(n + warm):
-        before = engine.sampler.tau
         fs = engine.tick()
-        if i >= warm and fs and engine.sampler.tau != before:  # a tick that ran the sampler
-            step_ms.append(fs[-1].timings["sampler_ms"])
         if i >= warm and fs:
             f = fs[-1]
             tick.append(f.tick_ms)
@@ -57,15 +54,12 @@ def bench_engine(seconds: float = 60.0, checkpoint=None, controls: Controls | No
             samp.append(f.timings["sampler_ms"])
             dec.append(f.timings["decode_ms"])
     first = tick[: int(seconds * FPS)]
-    R = engine.frames_per_token
     out: dict = {
         **_pcts(first, "tick_ms"),
         "rtf": float(np.median(first)) / (1000.0 / FPS),
-        # both guidance branches, batched in one forward; one sampler step per R ticks
-        "nfe_per_tick": 2 * engine.controls.steps / R,
-        "forward_passes_per_tick": engine.controls.steps / R,
-        "frames_per_token": R,
-        "sampler_step_ms_p50": float(np.median(step_ms)) if step_ms else float("nan"),
+        # both guidance branches, batched in one forward
+        "nfe_per_tick": 2.0 * engine.controls.steps,
+        "forward_passes_per_tick": float(engine.controls.steps),
         "music_ms_p50": float(np.median(music[: len(first)])),
         "sampler_ms_p50": float(np.median(samp[: len(first)])),
         "decode_ms_p50": float(np.median(dec[: len(first)])),

@@ -2,10 +2,7 @@
 
 Each tick (one per 30 Hz music frame): read the hop of audio that ends at the playhead,
 encode it causally, take one sampler step, decode the emitted latent, run FK, publish a
-``Frame``. With motion-primitive tokens (``DenoiserConfig.frames_per_token`` R > 1,
-``core.model.primitives``) the sampler steps on every R-th tick, with the music of the last R
-frames, and the R frame latents of each emitted token are decoded one per tick, so frames
-still come out at 30 Hz. Live controls are an immutable ``Controls`` snapshot swapped atomically and read
+``Frame``. Live controls are an immutable ``Controls`` snapshot swapped atomically and read
 once per tick; no lock is held while the model runs. Offline runs (tests, ``generate``,
 ``eval``, ``bench``) drive the same ``tick()`` from a virtual clock as fast as the CPU
 allows, so the real-time path and the tested path are one code path.
@@ -17,8 +14,7 @@ import os
 import threading
 import time
 import traceback
-from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -26,7 +22,6 @@ import numpy as np
 import torch
 
 from core.audio import HOP, SR
-from core.model.primitives import tile_token
 from core.model.vae import NumpyStreamingDecoder
 from core.motion.fk import forward_kinematics
 from core.motion.ik import ground_pose
@@ -119,7 +114,7 @@ class Frame:
     timings: dict[str, float]
     events: tuple = ()
     joints_decoded: np.ndarray | None = None  # (22, 3) from the position channels
-    latent: np.ndarray | None = None  # (Dz,) this frame's latent (its part of the emitted token), normalized
+    latent: np.ndarray | None = None  # (Dz,) this frame's emitted latent, normalized
 
 
 def default_controls(bundle, **changes: Any) -> Controls:
@@ -163,8 +158,6 @@ class Engine:
         self.control_ranges = dict(CONTROL_RANGES, encoder=avail)
         den0 = bundle.denoisers[avail[0]]
         self.max_tokens = int(den0.cfg.max_tokens)
-        # frames per diffusion token (core.model.primitives); load_bundle checks all models agree
-        self.frames_per_token = int(getattr(den0.cfg, "frames_per_token", 1))
         self.control_ranges["window"] = (2, min(20, self.max_tokens - 4))
         # Without explicit controls, start from the streaming defaults the model was trained for.
         c = controls or default_controls(bundle)
@@ -212,7 +205,7 @@ class Engine:
         with torch.no_grad():
             mu, _ = b.vae.encode(m)
         z = (mu[0, -4:].mean(0) - torch.as_tensor(b.latent_mean)) / torch.as_tensor(b.latent_std)
-        return tile_token(z.float(), self.frames_per_token)
+        return z.float()
 
     def _build_stream(self, ctl: Controls) -> None:
         """(Re)create the music stream and sampler; body continuity is kept by the caller."""
@@ -220,7 +213,7 @@ class Engine:
         den = b.denoisers[ctl.encoder]
         enc = self._encoder(ctl.encoder)
         self.enc_stream = enc.stream()
-        silence = np.tile(enc.encode_offline(np.zeros(HOP * 8, dtype=np.float32))[-1], self.frames_per_token)
+        silence = enc.encode_offline(np.zeros(HOP * 8, dtype=np.float32))[-1]
         for d in b.denoisers.values():  # trace the steady-state graphs now, not on a live tick
             if not d.training:
                 d.warm_up(2)  # both guidance branches of one stream
@@ -237,8 +230,6 @@ class Engine:
         self._latent_mean = np.asarray(b.latent_mean, dtype=np.float32).reshape(-1)
         self.decoder = StreamingDecoder272()
         self.smoother.reset()
-        self._music_group: list[np.ndarray] = []  # this token's music frames so far
-        self._undecoded: deque = deque()  # (frame index, normalized frame latent) of emitted tokens
         self._applied = ctl
 
     @staticmethod
@@ -265,10 +256,8 @@ class Engine:
 
     @property
     def latency_frames(self) -> int:
-        """Frames between a frame's music and the tick that shows it: the sampler's window in
-        tokens times the frames per token (each frame of a token is shown R ticks after the one
-        before, the token's last frame R - 1 ticks after its music ends)."""
-        return self.sampler.latency_frames * self.frames_per_token
+        """Frames between a frame's music and the tick that shows it: the sampler's window."""
+        return self.sampler.latency_frames
 
     @property
     def latency_s(self) -> float:
@@ -293,19 +282,15 @@ class Engine:
         through the new encoder so every token in the buffer gets its new feature."""
         enc = self._encoder(kind)
         stream = enc.stream()
-        n, R = self.sampler.x.shape[1], self.frames_per_token
-        start = max(0, self.tau - n * R - 64)
+        n = self.sampler.x.shape[1]
+        start = max(0, self.tau - n - 64)
         feats = []
         for t in range(start, self.tau):
             feats.append(np.asarray(stream.step(self.program.read(t * HOP, HOP)), dtype=np.float32))
         den = self.bundle.denoisers[kind]
         c = torch.zeros(1, n, int(den.cfg.music_dim))
-        partial = self.tau % R  # frames of the token being gathered
-        self._music_group = feats[len(feats) - partial:] if partial else []
-        full = feats[:len(feats) - partial]
-        full = full[len(full) - (len(full) // R) * R:]  # whole tokens, ending where the group starts
-        if full:
-            f = torch.from_numpy(np.stack(full).reshape(len(full) // R, -1)[-n:])
+        if feats:
+            f = torch.from_numpy(np.stack(feats)[-n:])
             c[0, n - len(f):] = f
         self.enc_stream = stream
         self.sampler.model = den
@@ -334,22 +319,12 @@ class Engine:
             c = np.zeros(self.sampler.dc, dtype=np.float32)
             readout = {}
         t1 = time.perf_counter()
-        R = self.frames_per_token
-        self._music_group.append(c)
-        if len(self._music_group) == R:  # a whole token's music: one sampler step
-            cg = np.concatenate(self._music_group)
-            self._music_group = []
-            resets = self.sampler.nan_resets
-            for j, z in self.sampler.step(torch.from_numpy(cg)[None]):
-                zf = z.detach().cpu().numpy().astype(np.float32).reshape(R, -1)
-                self._undecoded.extend((j * R + i, zf[i]) for i in range(R))
-            if self.sampler.nan_resets != resets:
-                self._error("sampler: non-finite values; window rebuilt from history", log_only=True)
+        resets = self.sampler.nan_resets
+        emitted = [(j, z.detach().cpu().numpy().astype(np.float32)[0]) for j, z in self.sampler.step(torch.from_numpy(c)[None])]
+        if self.sampler.nan_resets != resets:
+            self._error("sampler: non-finite values; window rebuilt from history", log_only=True)
         t2 = time.perf_counter()
-        # one frame per tick in steady state; more after a burst (a shorter window), so that no
-        # more than R - 1 frames wait
-        n_out = min(len(self._undecoded), max(1, len(self._undecoded) - (R - 1)))
-        decoded = [(index, self._decode(z, index)) for index, z in (self._undecoded.popleft() for _ in range(n_out))]
+        decoded = [(index, self._decode(z, index)) for index, z in emitted]
         t3 = time.perf_counter()
         self.tau += 1
         events = tuple(self._drain_events())
@@ -481,27 +456,3 @@ def thread_priority(rt_priority: int = 10) -> str:
     except (OSError, ValueError) as e:
         return f"normal (real-time scheduling refused: {getattr(e, 'strerror', None) or e})"
     return f"real-time (SCHED_RR {int(rt_priority)})"
-
-
-@dataclass
-class Recorder:
-    """Collects frames from an engine subscription into a motion clip."""
-
-    frames: list[Frame] = field(default_factory=list)
-    recording: bool = False
-
-    def __call__(self, frame: Frame) -> None:
-        if self.recording:
-            self.frames.append(frame)
-
-    def to_motion(self, meta: dict | None = None):
-        from core.motion.io import Motion
-
-        if not self.frames:
-            raise ValueError("nothing recorded")
-        fr = self.frames
-        rot = np.stack([f.rotations for f in fr])
-        root = np.stack([f.root for f in fr])
-        m = Motion(rotations=rot, root=root, offsets=fr[0].offsets, features=np.stack([f.features for f in fr]),
-                   meta=dict(meta or {}, first_frame=fr[0].index))
-        return m

@@ -173,14 +173,13 @@ def test_cli_features_and_probe(tmp_path, corpus, capsys):
 
 
 def test_vqpae_pulse_band_frequency_streams_like_offline_and_reads_a_click_tempo(music):
-    """The shipped preset's periodic frequency (Hann, zero padding, band, sharpened weights,
+    """The default (shipped) periodic frequency (Hann, zero padding, band, sharpened weights,
     log2 feature): streaming == offline, and a channel that is a pure 2 Hz pulse reads 2 Hz."""
     import torch
 
-    from core.audio.train import PRESETS
     from core.audio.vqpae import PeriodicHead
 
-    cfg = VQPAEConfig(**{**PRESETS["default"]["model"]})
+    cfg = VQPAEConfig()
     torch.manual_seed(0)
     enc = VQPAEEncoder(VQPAE(cfg))
     off = enc.encode_offline(music)
@@ -215,57 +214,10 @@ def test_beat_anchor_loss_only_on_annotated_windows():
     assert model.pae.proj.weight.grad[0].abs().sum() > 0
 
 
-def test_beat_phase_channels_are_the_gated_unit_phase_of_channel_0(music):
-    """``beat_phase``: four more channels, channel 0's phase on the unit circle (and its double
-    angle), scaled by tanh(A_0 / amp) and zeroed on silent frames; the stream agrees."""
-    from core.audio.train import PRESETS
-
-    cfg = VQPAEConfig(**{**PRESETS["default"]["model"], "beat_phase": True, "beat_phase_amp": 1.0})
-    torch.manual_seed(0)
-    enc = VQPAEEncoder(VQPAE(cfg))
-    assert enc.dim == cfg.vq_dim + 4 * cfg.pae_channels + 1 + 4
-    audio = music.copy()
-    audio[3 * SR : 4 * SR] = 0.0  # a one-second mute
-    off = enc.encode_offline(audio)
-    s = enc.stream()
-    rows = np.stack([s.step(audio[i * HOP : (i + 1) * HOP]) for i in range(len(off))])
-    assert np.abs(rows - off).max() <= 1e-5
-    v, K = cfg.vq_dim, cfg.pae_channels
-    a_cos, a_sin, energy = off[:, v].astype(np.float64), off[:, v + 1].astype(np.float64), off[:, v + 4 * K]
-    bp = off[:, -4:].astype(np.float64)
-    amp0 = np.hypot(a_cos, a_sin)
-    silent = energy <= cfg.silence_floor
-    # the mute's frames (whose 1024-sample window lies inside it) are silent, the music's are not
-    assert silent[3 * 30 + 2 : 4 * 30].all() and not silent[: 3 * 30].any()
-    gate = np.tanh(amp0 / cfg.beat_phase_amp) * ~silent
-    assert np.allclose(np.hypot(bp[:, 0], bp[:, 1]), gate, atol=1e-5)
-    assert np.allclose(np.hypot(bp[:, 2], bp[:, 3]), gate, atol=1e-5)
-    ok = gate > 0.5  # the same angle as the amplitude-scaled pair, and its double
-    assert np.allclose(bp[ok, 0] * amp0[ok] / gate[ok], a_cos[ok], atol=1e-3 * (1 + amp0[ok]))
-    assert np.allclose(bp[ok, 2], (bp[ok, 0] ** 2 - bp[ok, 1] ** 2) / gate[ok], atol=1e-4)
-    assert np.abs(bp[silent]).max() == 0.0
-
-
-def test_silence_gate_zeroes_every_channel_but_loudness_on_silent_frames(music):
-    """``silence_gate``: on a silent frame c_t is 0 except the loudness; on the music's frames
-    it is the ungated row; the stream agrees with the offline encoding."""
-    from core.audio.train import PRESETS
-
-    base = VQPAEConfig(**PRESETS["default"]["model"])
-    encs = []
-    for cfg in (base, VQPAEConfig(**{**PRESETS["default"]["model"], "silence_gate": True})):
-        torch.manual_seed(0)  # the gate has no weights: both get the same ones
-        encs.append(VQPAEEncoder(VQPAE(cfg)))
-    plain, gated = encs
-    audio = music.copy()
-    audio[3 * SR : 4 * SR] = 0.0  # a one-second mute
-    ref, off = plain.encode_offline(audio), gated.encode_offline(audio)
-    s = gated.stream()
-    rows = np.stack([s.step(audio[i * HOP : (i + 1) * HOP]) for i in range(len(off))])
-    assert np.abs(rows - off).max() <= 1e-5
-    e_col = base.vq_dim + 4 * base.pae_channels
-    silent = ref[:, e_col] <= base.silence_floor
-    assert silent[3 * 30 + 2 : 4 * 30].all() and not silent[: 3 * 30].any()
-    assert np.abs(np.delete(off[silent], e_col, axis=1)).max() == 0.0
-    assert np.abs(np.delete(ref[silent], e_col, axis=1)).max() > 0.1  # ungated, the mute looks like music
-    assert np.array_equal(off[~silent], ref[~silent]) and np.array_equal(off[:, e_col], ref[:, e_col])
+def test_a_config_with_the_retired_beat_phase_or_silence_gate_loads_only_where_they_are_off():
+    base = VQPAEConfig().to_dict()
+    old = {**base, "beat_phase": False, "beat_phase_amp": 0.0, "silence_gate": False, "silence_floor": -1.45}
+    assert VQPAEConfig.from_dict(old) == VQPAEConfig()
+    for key in ("beat_phase", "silence_gate"):
+        with pytest.raises(ValueError, match=f"{key}=True.*did not ship"):
+            VQPAEConfig.from_dict({**old, key: True})

@@ -28,18 +28,17 @@ def _perturb(m, s=0.05):
     return m.eval()
 
 
-def small_bundle(frames_per_token: int = 1, max_tokens: int = 24) -> Bundle:
+def small_bundle(max_tokens: int = 24) -> Bundle:
     """A randomly initialised (perturbed) VAE and one small denoiser per real music encoder."""
     from core.audio.encoder import make_encoder
 
-    R = frames_per_token
     torch.manual_seed(0)
     vae = _perturb(MotionVAE(VAEConfig(latent_dim=DZ)), 0.01)
     dens = {}
     for kind in ("librosa", "vqpae"):
         dim = make_encoder(kind).dim
-        dens[kind] = _perturb(Denoiser(DenoiserConfig(latent_dim=R * DZ, music_dim=R * dim, music_encoder=kind, d_model=32,
-                                                      n_layers=2, n_heads=2, max_tokens=max_tokens, frames_per_token=R)))
+        dens[kind] = _perturb(Denoiser(DenoiserConfig(latent_dim=DZ, music_dim=dim, music_encoder=kind, d_model=32,
+                                                      n_layers=2, n_heads=2, max_tokens=max_tokens)))
     norm = Normalizer(np.zeros(272, np.float32), np.ones(272, np.float32))
     return Bundle(vae=vae, normalizer=norm, latent_mean=torch.zeros(DZ), latent_std=torch.ones(DZ),
                   denoisers=dens, music_checkpoint_dir=None)

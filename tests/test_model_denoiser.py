@@ -1,4 +1,5 @@
-"""Denoiser: shapes, null token, velocity consistency (x0 and v prediction), masked loss."""
+"""Denoiser: shapes, null token, velocity consistency (x0 and v prediction), masked loss,
+the frozen inference graphs, and loading the configs of older checkpoints."""
 import pytest
 import torch
 
@@ -20,7 +21,7 @@ def inputs(B=2, N=10):
     return torch.randn(B, N, 6, generator=g), torch.rand(B, N, generator=g), torch.randn(B, N, 5, generator=g)
 
 
-@pytest.mark.parametrize("pred", ["x0", "v", "edm"])
+@pytest.mark.parametrize("pred", ["x0", "v"])
 def test_shapes_and_velocity_consistency(pred):
     m = make(pred)
     x, k, c = inputs()
@@ -35,26 +36,6 @@ def test_shapes_and_velocity_consistency(pred):
     x0 = m.predict_x0(x, k, c, torch.tensor([False, True]))
     kk = k.clamp(min=m.cfg.k_min)[..., None] if pred == "x0" else k[..., None]
     assert torch.allclose(x0, x - kk * v, atol=1e-5)
-
-
-def test_edm_preconditioning_matches_karras():
-    # c_skip, c_out, c_in of EDM on x = (1-k) x0 + k eps (sigma = k/(1-k) after rescaling by 1-k)
-    m = make("edm", sigma_data=0.7)
-    x, k, c = inputs()
-    s = 0.7
-    d = s ** 2 * (1 - k) ** 2 + k ** 2
-    c_skip, c_out = s ** 2 * (1 - k) / d, s * k / d.sqrt()
-    out = m(x, k, c)
-    assert torch.allclose(m.predict_x0(x, k, c), c_skip[..., None] * x + c_out[..., None] * out, atol=1e-6)
-    # the exact velocity agrees with (x - x0_hat) / k where k is not tiny, and stays finite at k = 0
-    v = m.velocity(x, k, c)
-    assert torch.allclose(v, (x - m.predict_x0(x, k, c)) / k[..., None], atol=1e-4)
-    k0 = torch.zeros_like(k)
-    assert torch.isfinite(m.velocity(x, k0, c)).all()
-    # at k = 0 the skip passes the clean input through: x0_hat = x
-    assert torch.allclose(m.predict_x0(x, k0, c), x, atol=1e-6)
-    with pytest.raises(ValueError, match="sigma_data"):
-        Denoiser(DenoiserConfig(prediction="edm", sigma_data=0.0))
 
 
 def test_null_token_ignores_music_and_masks_per_sample():
@@ -156,76 +137,14 @@ def test_the_frozen_guided_step_matches_the_eager_guided_step():
         assert torch.equal(a, b)
 
 
-def test_intensity_conditioning_starts_as_the_plain_model_and_its_predictor_is_causal():
-    # e_in is zero-initialized: an intensity model loaded from a plain one gives its outputs
-    plain = make()
-    torch.manual_seed(0)
-    m = Denoiser(DenoiserConfig(**{**plain.cfg.__dict__, "intensity": True, "intensity_pool": 3})).eval()
-    missing, unexpected = m.load_state_dict(plain.state_dict(), strict=False)
-    assert not unexpected and all(n.startswith(("e_in", "intensity_")) for n in missing)
-    x, k, c = inputs()
-    assert torch.allclose(m.velocity(x, k, c), plain.velocity(x, k, c))
-    with torch.no_grad():
-        m.e_in.weight.normal_()
-        m.intensity_w.normal_()
-        m.intensity_b.fill_(3.0)
-    e = torch.rand(2, 10)
-    assert not torch.allclose(m.velocity(x, k, c, intensity=e), m.velocity(x, k, c, intensity=e + 1))
-    # the predictor: token t sees the music of tokens t-2..t only (pool 3), never later ones
-    c2 = c.clone()
-    c2[:, 6:] += 10.0
-    p1, p2 = m.predict_intensity(c), m.predict_intensity(c2)
-    assert torch.allclose(p1[:, :6], p2[:, :6]) and not torch.allclose(p1[:, 6:], p2[:, 6:])
-    c3 = c.clone()
-    c3[:, :3] -= 10.0  # older than token 5's pool
-    assert torch.allclose(m.predict_intensity(c3)[:, 5:], p1[:, 5:])
-    assert (p1 >= 0).all()
-    # dropping the condition drops e_t with the music
-    null = torch.ones(2, dtype=torch.bool)
-    assert torch.allclose(m.velocity(x, k, c, null, intensity=e), m.velocity(x, k, c, null, intensity=e + 1))
-    plain_m = make()
-    with pytest.raises(ValueError, match="not intensity-conditioned"):
-        from core.model.denoiser import fit_intensity
+def test_a_config_with_the_fields_of_retired_experiments_loads_at_their_shipped_values_only():
+    from core.model.checkpoint import CheckpointError, config_from_dict
 
-        fit_intensity(plain_m, [c[0].numpy()], [e[0].numpy()])
-
-
-def test_fit_intensity_recovers_a_linear_map_of_the_pooled_music():
-    import numpy as np
-
-    from core.model.denoiser import fit_intensity
-
-    torch.manual_seed(0)
-    m = Denoiser(DenoiserConfig(latent_dim=6, music_dim=5, d_model=32, n_layers=1, n_heads=2, max_tokens=12,
-                                intensity=True, intensity_pool=4))
-    rng = np.random.default_rng(0)
-    music = [rng.normal(size=(300, 5)).astype(np.float32) for _ in range(3)]
-    w_true = np.array([0.3, -0.2, 0.0, 0.1, 0.05])
-    target = []
-    for c in music:
-        pooled = m.pooled_music(torch.from_numpy(c)).numpy()
-        target.append((pooled @ w_true + 1.0).astype(np.float32))  # positive: no clipping
-    fit = fit_intensity(m, music, target, ridge=1e-6)
-    assert fit["r2"] > 0.999
-    assert torch.allclose(m.intensity_w, torch.tensor(w_true, dtype=torch.float32), atol=1e-3)
-    assert abs(float(m.intensity_b) - 1.0) < 1e-3
-    assert abs(float(m.intensity_mean) - fit["mean_mps"]) < 1e-6
-
-
-def test_ar1_noise_is_unit_variance_with_the_asked_correlation_and_continues_a_sequence():
-    from core.model.denoiser import ar1_noise
-
-    g = torch.Generator().manual_seed(0)
-    e = ar1_noise((4000, 30, 4), 0.9, g)
-    assert e.var().item() == pytest.approx(1.0, abs=0.03)
-    for lag in (1, 3, 8):
-        assert (e[:, lag:] * e[:, :-lag]).mean().item() == pytest.approx(0.9 ** lag, abs=0.03), lag
-    prev = torch.randn(4000, 4, generator=g)
-    nxt = ar1_noise((4000, 2, 4), 0.9, g, prev=prev)  # continues prev across the seam
-    assert (nxt[:, 0] * prev).mean().item() == pytest.approx(0.9, abs=0.03)
-    assert (nxt[:, 1] * prev).mean().item() == pytest.approx(0.81, abs=0.03)
-    assert nxt.var().item() == pytest.approx(1.0, abs=0.03)
-    a, b = torch.Generator().manual_seed(5), torch.Generator().manual_seed(5)
-    assert torch.equal(ar1_noise((2, 3, 4), 0.0, a), torch.randn((2, 3, 4), generator=b))  # rho 0: plain randn
-    with pytest.raises(ValueError, match="noise_rho"):
-        ar1_noise((1, 2, 3), 1.0)
+    d = {"latent_dim": 6, "music_dim": 5, "prediction": "v", "sigma_data": 0.7, "intensity": False,
+         "intensity_pool": 3, "noise_rho": 0.0, "frames_per_token": 1}
+    assert config_from_dict(DenoiserConfig, d) == DenoiserConfig(latent_dim=6, music_dim=5)
+    for key, used in (("intensity", True), ("noise_rho", 0.5), ("frames_per_token", 4)):
+        with pytest.raises(CheckpointError, match=f"{key}=.*did not ship"):
+            config_from_dict(DenoiserConfig, {**d, key: used})
+    with pytest.raises(ValueError, match="'edm' was an experiment"):
+        Denoiser(config_from_dict(DenoiserConfig, {**d, "prediction": "edm"}))

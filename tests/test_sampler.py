@@ -156,24 +156,3 @@ def test_batched_streams_step_together(model):
     o4 = torch.stack([one(batched, x.expand(4, DC)) for x in c])
     assert o4.shape == (15, 4, DZ) and torch.isfinite(o4).all()
     assert not torch.allclose(o4[:, 0], o4[:, 1]), "each stream draws its own noise"
-
-
-def test_a_model_trained_on_correlated_noise_streams_with_it(model):
-    """The appended tokens' noise continues an AR(1) process over time when the model says
-    ``noise_rho`` (the seed still decides everything; rho 0 is the plain sampler)."""
-    m = Denoiser(dataclasses.replace(model.cfg, noise_rho=0.9))
-    m.load_state_dict(model.state_dict())
-    m.eval()
-    s = StreamingSampler(m, DZ, DC, N, SamplerParams(window=6, l_ctx=4, l_hist=4), seed=3, batch=512)
-    fresh = []
-    for x in music(20):
-        s.step(x.expand(512, DC))
-        fresh.append(s._last_eps.clone())
-    f = torch.stack(fresh, 1)  # (512, T, DZ): the noise each tick appended
-    assert (f[:, 1:] * f[:, :-1]).mean().item() == pytest.approx(0.9, abs=0.05)
-    assert f.var().item() == pytest.approx(1.0, abs=0.1)
-    s2 = StreamingSampler(m, DZ, DC, N, SamplerParams(window=6, l_ctx=4, l_hist=4), seed=3, batch=512)
-    out1 = [s2.step(x.expand(512, DC)) for x in music(5)]
-    s3 = StreamingSampler(m, DZ, DC, N, SamplerParams(window=6, l_ctx=4, l_hist=4), seed=3, batch=512)
-    out2 = [s3.step(x.expand(512, DC)) for x in music(5)]
-    assert all(torch.equal(a[1], b[1]) for o1, o2 in zip(out1, out2) for a, b in zip(o1, o2))

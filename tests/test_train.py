@@ -214,41 +214,6 @@ def test_intensity_crops_carry_the_ground_truths_smoothed_joint_speed_with_their
     assert np.allclose(dance_intensity(encode_272(rot, root, REST_OFFSETS))[5:-5], 0.3, atol=1e-3)
 
 
-def test_an_intensity_conditioned_df_on_correlated_noise_trains_fits_its_predictor_and_streams(corpus, tmp_path):
-    """Both opt-in options in one tiny run: e_t conditioning and an AR(1) noise source
-    (``noise_rho``), which the checkpoint keeps and the sampler takes from the model."""
-    import core.train.train as T
-    from core.model.bundle import load_bundle
-    from core.sampling.fifo import StreamingSampler
-
-    out = tmp_path / "int"
-    T.train_vae(corpus, out, preset="tiny", device="cpu", threads=None)
-    rep = T.train_df(corpus, out, "librosa", preset="tiny", device="cpu", music_encoder=FakeMusic(), threads=None,
-                     intensity=True, noise_rho=0.5)
-    assert np.isfinite(rep["val_loss"])
-    meta = json.loads((out / "df_librosa.json").read_text())
-    fit = meta["intensity_fit"]
-    assert {"r2", "val_r2", "mean_mps", "std_mps"} <= set(fit) and fit["mean_mps"] > 0
-    b = load_bundle(out)
-    m = b.denoisers["librosa"]
-    assert m.cfg.intensity and float(m.intensity_std) > 0 and float(m.intensity_w.abs().sum()) > 0
-    assert m.cfg.noise_rho == 0.5
-    # it streams like any denoiser: the sampler predicts e_t from the music it is given
-    s = StreamingSampler(m, m.cfg.latent_dim, m.cfg.music_dim, m.cfg.max_tokens, seed=0)
-    assert s.rho == 0.5
-    g = torch.Generator().manual_seed(0)
-    toks = [t for _ in range(20) for _, t in s.step(torch.randn(1, m.cfg.music_dim, generator=g))]
-    assert len(toks) > 10 and all(torch.isfinite(t).all() for t in toks)
-
-
-def test_train_df_refuses_a_noise_correlation_outside_0_1(corpus, tmp_path):
-    import core.train.train as T
-
-    with pytest.raises(ValueError, match="noise-rho"):
-        T.train_df(corpus, tmp_path / "x", "librosa", vae_dir=tmp_path / "none", preset="tiny", device="cpu",
-                   music_encoder=FakeMusic(), threads=None, noise_rho=1.0)
-
-
 def _tiny_df(corpus, out):
     from core.train.train import train_df, train_vae
 

@@ -10,16 +10,13 @@
     beat anchor (training only, ``beat_weight``): channel 0's F and phase -> the annotated
     tempo and beat phase at the window's end.
 
-Per-frame output c_t (``dim = vq_dim + 4K (+ 1) (+ 4)``; default 32 + 4*8 = 64, the shipped 65):
+Per-frame output c_t (``dim = vq_dim + 4K (+ 1)``; the shipped 32 + 4*8 + 1 = 65):
 
     [0 : vq_dim]                 f_vq (sum of the RVQ codewords)
     [vq_dim + 4k + 0, + 1]       A_k cos(2 pi phi_k), A_k sin(2 pi phi_k)   (phase at frame t)
     [vq_dim + 4k + 2]            F_k in Hz / 4 (a 120 bpm pulse is 2 Hz -> 0.5)
     [vq_dim + 4k + 3]            B_k
     [vq_dim + 4K]                frame loudness, mean normalised log-mel (``with_energy``)
-    [.. + 0 : + 4]               g cos psi, g sin psi, g cos 2psi, g sin 2psi (``beat_phase``):
-                                 channel 0's phase at unit amplitude, g its gate (0 in silence)
-    ``silence_gate``: on a silent frame every channel but the loudness is 0.
 
 Time s inside the window is in seconds with s = 0 at frame t (the window's last frame), so
 phi is the phase *now*. Row t depends on audio up to (t+1)*HOP only: receptive field
@@ -37,7 +34,7 @@ import json
 import math
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import librosa
 from scipy.special import erf as _erf
@@ -47,6 +44,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from core.audio.io import HOP, SR
+from core.retired import drop_retired
 
 FPS = SR // HOP
 CONFIG_NAME = "music.json"
@@ -84,26 +82,6 @@ class VQPAEConfig:
     # learned branches look back 2-4 s (conv receptive field, PAE window), so on their own they
     # tell "the music just stopped" only seconds later; this one fixed number tells it at once.
     with_energy: bool = True
-    # Append the beat-anchored channel 0's phase at unit amplitude: cos, sin of psi and 2 psi
-    # (psi = -2 pi phi_0, the beat phase now). In the [A cos, A sin] pair the phase is scaled by
-    # a loudness-dependent A; at unit amplitude it is a clean clock for the denoiser, the 2 psi
-    # pair its half-beat. Gated to zero where there is no beat to follow: times tanh(A_0 / amp)
-    # (a fading periodicity fades the clock; 0 = no amplitude gate) and times 0 on a silent frame
-    # (loudness at or below ``silence_floor``; digital silence is -1.5), which a mute shows
-    # at once where A_0 needs the PAE window (~4 s) to decay. An experiment, off in the shipped
-    # preset: at the full recipe it gave BAS 0.481 against 0.478 for a retrain without it
-    # (docs/training/experiments/bas_diagnosis.json).
-    beat_phase: bool = False
-    beat_phase_amp: float = 0.0
-    # Silence gate: on a frame whose loudness is at or below ``silence_floor`` every channel of
-    # c_t but the loudness itself is set to 0. The RVQ code needs ~1.5 s of silence to change and
-    # the PAE window (~4 s) keeps ~85 % of its periodic state after 2 s, so after a mute c_t
-    # goes on looking like music for seconds; gated, every silent frame is one fixed row that
-    # the denoiser can tie to standing still. Per-frame, so causal. An experiment, off in the
-    # preset: learned by the rollout fine-tune it made the stop after a mute slower (within 1 s
-    # in 1 of 12 trials against 6 of 12; docs/training/experiments/mute_stop_experiments.json).
-    silence_gate: bool = False
-    silence_floor: float = -1.45  # loudness of a silent frame, for beat_phase and silence_gate
     # Beat anchoring (training only; inference is unchanged): weight of an auxiliary loss that
     # ties periodic channel 0 to the annotated beat at the window's end, its F to the tempo
     # (squared log2 ratio) and its phase to the beat phase (1 - cos). The plain autoencoder
@@ -116,9 +94,13 @@ class VQPAEConfig:
     ema_decay: float = 0.95
     dead_usage: float = 0.05  # EMA cluster size below this -> code re-initialised
 
+    # experiments that did not ship (``core.retired``): the beat-phase channel and the silence gate
+    RETIRED: ClassVar[dict[str, Any]] = {"beat_phase": False, "beat_phase_amp": None, "silence_gate": False,
+                                         "silence_floor": None}
+
     @property
     def dim(self) -> int:
-        return self.vq_dim + 4 * self.pae_channels + int(self.with_energy) + 4 * int(self.beat_phase)
+        return self.vq_dim + 4 * self.pae_channels + int(self.with_energy)
 
     @property
     def conv_receptive_frames(self) -> int:
@@ -136,6 +118,7 @@ class VQPAEConfig:
     @classmethod
     def from_dict(cls, d: dict) -> "VQPAEConfig":
         known = {f.name for f in fields(cls)}
+        d = drop_retired(cls, d)
         unknown = set(d) - known
         if unknown:
             raise ValueError(f"VQ-PAE config has unknown keys {sorted(unknown)}")
@@ -302,26 +285,6 @@ def _taper(cfg: VQPAEConfig) -> np.ndarray:
     return np.hanning(cfg.pae_window) if cfg.pae_hann else np.ones(cfg.pae_window)
 
 
-def beat_phase_features(amp0, phi0, energy, cfg: VQPAEConfig, xp=np):
-    """``beat_phase`` channels (..., 4) from channel 0's A, phi (cycles) and the frame loudness.
-
-    ``xp`` is ``numpy`` (the stream) or ``torch`` (``encode_mel``): one formula for both paths."""
-    psi = -2.0 * math.pi * phi0
-    gate = xp.tanh(amp0 / cfg.beat_phase_amp) if cfg.beat_phase_amp > 0 else xp.ones_like(amp0)
-    gate = gate * (energy > cfg.silence_floor)
-    return xp.stack([gate * xp.cos(psi), gate * xp.sin(psi), gate * xp.cos(2.0 * psi), gate * xp.sin(2.0 * psi)], -1)
-
-
-def silence_gated(rows, energy, cfg: VQPAEConfig, xp=np):
-    """``silence_gate``: rows (..., dim) with every channel but the loudness zeroed where the
-    frame loudness ``energy`` (...,) is at or below ``cfg.silence_floor``. Same ``xp`` rule as
-    ``beat_phase_features``."""
-    mask = xp.ones_like(rows) * (xp.asarray(energy) > cfg.silence_floor)[..., None]
-    if cfg.with_energy:  # the loudness channel itself always passes
-        mask[..., cfg.vq_dim + 4 * cfg.pae_channels] = 1.0
-    return rows * mask
-
-
 class PeriodicHead(nn.Module):
     """FFT parameters (A, F, B) and FC phase over a causal window of the K periodic channels."""
 
@@ -462,24 +425,17 @@ class VQPAE(nn.Module):
         z = self.pae.proj(f[None])[0]  # (K, T)
         # Before the stream start the window holds zeros, exactly as the stream's ring does.
         zp = F.pad(z, (cfg.pae_window - 1, 0))
-        out, beat = [], []
+        out = []
         energy = mel.mean(0).to(fvq.dtype)
         for t0 in range(0, T, chunk):  # chunks bound the (T, K, N) window tensor
             t1 = min(T, t0 + chunk)
             win = zp[:, t0 : t1 + cfg.pae_window - 1].unfold(-1, cfg.pae_window, 1).transpose(0, 1)
             amp, freq, off, phi = self.pae.params(win)
             out.append(self.pae.features(amp, freq, off, phi))
-            if cfg.beat_phase:
-                beat.append(beat_phase_features(amp[:, 0], phi[:, 0], energy[t0:t1], cfg, xp=torch))
         parts = [fvq, torch.cat(out, 0)]
         if cfg.with_energy:
             parts.append(energy[:, None])
-        if cfg.beat_phase:
-            parts.append(torch.cat(beat, 0))
-        rows = torch.cat(parts, dim=-1)
-        if cfg.silence_gate:
-            rows = silence_gated(rows, energy, cfg, xp=torch)
-        return rows
+        return torch.cat(parts, dim=-1)
 
     @torch.no_grad()
     def encode_audio(self, audio: np.ndarray) -> np.ndarray:
@@ -601,10 +557,6 @@ class VQPAEStream:
         energy = float(mel.sum()) / mel.size
         if cfg.with_energy:
             row[v + 4 * K] = energy
-        if cfg.beat_phase:
-            row[v + 4 * K + int(cfg.with_energy):] = beat_phase_features(amp[0], phi[0], energy, cfg)
-        if cfg.silence_gate:
-            row[:] = silence_gated(row, energy, cfg)
         k = 0 if cfg.beat_weight > 0 else int(np.argmax(amp))
         # Readout: the beat-anchored channel (else the strongest) -- its F as the tempo, its phase
         # as the beat.

@@ -77,14 +77,9 @@ def load_bundle(checkpoint_dir: str | Path | None = None, device: str | torch.de
         stem = d / f"df_{enc}"
         if stem.with_suffix(".json").exists():
             den = load_module(stem, kind="denoiser", map_location=device)
-            R = int(den.cfg.frames_per_token)
-            if R < 1 or den.cfg.latent_dim != R * vae.cfg.latent_dim:
-                raise CheckpointError(f"{stem}.json: latent_dim {den.cfg.latent_dim} != {R} frames per token x VAE "
-                                      f"latent_dim {vae.cfg.latent_dim}")
-            for name, other in denoisers.items():
-                if int(other.cfg.frames_per_token) != R:
-                    raise CheckpointError(f"{stem}.json: {R} frames per token, but df_{name} has "
-                                          f"{other.cfg.frames_per_token} (the engine switches encoders mid-stream)")
+            if den.cfg.latent_dim != vae.cfg.latent_dim:
+                raise CheckpointError(f"{stem}.json: latent_dim {den.cfg.latent_dim} != the VAE's latent_dim "
+                                      f"{vae.cfg.latent_dim}")
             denoisers[enc] = den
             config[stem.name] = json.loads(stem.with_suffix(".json").read_text())
     ar = None

@@ -17,6 +17,8 @@ import torch.nn as nn
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
+from core.retired import drop_retired
+
 VERSION = 1
 
 
@@ -43,8 +45,10 @@ def config_to_dict(cfg: Any) -> dict[str, Any]:
 
 def config_from_dict(cls: type, d: dict[str, Any]):
     """Build dataclass ``cls`` from JSON, turning lists back into tuples where the field is a tuple;
-    unknown keys are an error (a config from another version should not load silently)."""
+    unknown keys are an error (a config from another version should not load silently), except
+    the fields of retired experiments (``cls.RETIRED``) at their shipped value."""
     fields = {f.name: f for f in dataclasses.fields(cls)}
+    d = drop_retired(cls, d, CheckpointError)
     unknown = set(d) - set(fields)
     if unknown:
         raise CheckpointError(f"config for {cls.__name__} has unknown keys {sorted(unknown)}")

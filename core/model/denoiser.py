@@ -16,39 +16,24 @@ distance from the NEWEST token (the last one is position 0, the one before 1, ..
 slides at every tick, so absolute indices mean nothing while "how far back" is what matters.
 Buffers may be shorter than ``max_tokens`` (start of a stream) but not longer.
 
-``prediction="x0"`` (default): the network outputs x0_hat and v = (x - x0_hat) / max(k, k_min)
-(Li & He 2025, "Back to Basics": x-prediction, loss in velocity space, better for a small
-network on a low-dimensional manifold). ``prediction="v"`` outputs v directly.
-``prediction="edm"``: Karras et al. (2022)'s preconditioning on this path, with D = s^2 (1-k)^2 + k^2
-(s = ``sigma_data``, the clean latents' std): the network sees x / sqrt(D) and
-x0_hat = c_skip x + c_out F with c_skip = s^2 (1-k) / D, c_out = s k / sqrt(D). It is a skip
-(x0_hat ~ x, as v-prediction) at low noise and x0-prediction at k = 1, and the velocity loss
-weighs F's error by s^2 / D, near uniform over k (x0-prediction weighs it by 1/k^2). Why: the
-x0 model's free-running stream calms towards the mean latent, the v model keeps its energy
-but slides; this sits between the two (README, "What does not work yet").
+``prediction="v"`` (default, the shipped model) outputs v directly. ``prediction="x0"``: the
+network outputs x0_hat and v = (x - x0_hat) / max(k, k_min) (Li & He 2025, "Back to Basics":
+x-prediction, loss in velocity space); the shipped librosa baseline and the paper's x0 vs v
+ablation use it.
 The loss is the squared velocity error on tokens with k_t > 0 only.
-
-``intensity=True``: cond_t also carries the DANCE INTENSITY e_t (m/s, the mean joint speed of
-the motion around frame t, smoothed). Training feeds the ground truth's; inference predicts it
-from the music, causally: a ridge map (fitted on the training corpus, ``fit_intensity``) of
-the standardized features averaged over the token's last ``intensity_pool`` tokens in the
-buffer. Why: free-running, the small model's own slightly calm history pulls it calmer
-(exposure bias; ``core.eval.energy``), and nothing in c_t says how much to move; e_t does.
-Measured (README): the network does follow a held e_t, but the music predicts e_t poorly, so
-with the predicted one the free-running speed does not rise; opt-in, not shipped. The null
-condition drops e_t with the music (it is a function of the music at inference).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
 
-PREDICTIONS = ("x0", "v", "edm")
+PREDICTIONS = ("v", "x0")
 
 
 @dataclass
@@ -69,48 +54,16 @@ class DenoiserConfig:
     max_tokens: int = 28  # training crop length = the longest buffer (history + window)
     prediction: str = "v"  # "v" | "x0"
     k_min: float = 0.05  # clamp of k in v = (x - x0_hat) / max(k, k_min) (x0 only)
-    sigma_data: float = 1.0  # std of the clean (normalized) latents, for prediction="edm"
     p_uncond: float = 0.15  # training dropout of the music condition to the null token
-    intensity: bool = False  # condition on the dance intensity e_t (see the module docstring)
-    intensity_pool: int = 8  # tokens of music averaged by the inference-time intensity predictor
-    # lag-1 correlation of the diffusion noise along the token (time) axis; 0 = i.i.d. (``ar1_noise``)
-    noise_rho: float = 0.0
-    # frames per token (core.model.primitives): latent_dim and music_dim are then R x the VAE's
-    # latent and the music encoder's per-frame sizes; 1 = one token per frame (the paper's)
-    frames_per_token: int = 1
     # streaming defaults (the sampler's knobs start here)
     window: int = 10
     l_ctx: int = 8
     l_hist: int = 8
 
-
-def ar1_noise(shape: tuple[int, int, int], rho: float, generator: torch.Generator | None = None,
-              device=None, dtype: torch.dtype | None = None, prev: torch.Tensor | None = None) -> torch.Tensor:
-    """Standard normal noise (B, N, D) whose entries are correlated along the token axis as an
-    AR(1) process: corr(eps_i, eps_j) = rho^|i-j|, unit variance per entry.
-
-    Flow matching transports any source distribution, so the source may be a process in time
-    rather than white noise per token: the noise a denoiser fails to explain away then comes
-    out as slow motion instead of frame-to-frame jitter. ``prev`` (B, D), the noise of the token
-    before the first, continues a sequence (the FIFO sampler's appended tokens). For rho = 0 this
-    is exactly ``torch.randn(shape)`` (the same draws from ``generator``)."""
-    eta = torch.randn(shape, generator=generator, device=device, dtype=dtype)
-    if rho == 0.0:
-        return eta
-    if not 0.0 <= rho < 1.0:
-        raise ValueError(f"noise_rho must be in [0, 1), got {rho}")
-    n = shape[1]
-    i = torch.arange(n, device=eta.device, dtype=eta.dtype)
-    lag = i[:, None] - i[None, :]
-    c = torch.full((n,), math.sqrt(1.0 - rho * rho), device=eta.device, dtype=eta.dtype)
-    if prev is None:
-        c[0] = 1.0  # the first token starts the process at its stationary variance
-    # one matmul instead of a loop over tokens: out_i = sum_{j<=i} rho^(i-j) c_j eta_j
-    L = torch.where(lag >= 0, rho ** lag.clamp_min(0), torch.zeros_like(lag)) * c[None, :]
-    out = torch.einsum("ij,bjd->bid", L, eta)
-    if prev is not None:
-        out = out + (rho ** (i + 1))[None, :, None] * prev[:, None, :].to(out.dtype)
-    return out
+    # experiments that did not ship (``core.retired``): EDM preconditioning, dance-intensity
+    # conditioning, time-correlated noise, several frames per token
+    RETIRED: ClassVar[dict[str, Any]] = {"sigma_data": None, "intensity": False, "intensity_pool": None,
+                                         "noise_rho": 0.0, "frames_per_token": 1}
 
 
 def timestep_embedding(k: torch.Tensor, dim: int, max_period: float = 10000.0) -> torch.Tensor:
@@ -159,9 +112,8 @@ class Denoiser(nn.Module):
     def __init__(self, cfg: DenoiserConfig):
         super().__init__()
         if cfg.prediction not in PREDICTIONS:
-            raise ValueError(f"prediction must be one of {PREDICTIONS}, got {cfg.prediction!r}")
-        if not cfg.sigma_data > 0:
-            raise ValueError(f"sigma_data must be > 0, got {cfg.sigma_data}")
+            extra = " ('edm' was an experiment that did not ship; commit a132f4e has it)" if cfg.prediction == "edm" else ""
+            raise ValueError(f"prediction must be one of {PREDICTIONS}, got {cfg.prediction!r}{extra}")
         self.cfg = cfg
         d = cfg.d_model
         self.x_in = nn.Linear(cfg.latent_dim, d)
@@ -174,17 +126,6 @@ class Denoiser(nn.Module):
         # standardization of raw music features (fitted on the training set, saved with the model)
         self.register_buffer("music_mean", torch.zeros(cfg.music_dim))
         self.register_buffer("music_std", torch.ones(cfg.music_dim))
-        if cfg.intensity:
-            # e_t enters like the music, zero-initialized: a fine-tune from a model without it
-            # starts exactly where that model was.
-            self.e_in = nn.Linear(1, d)
-            nn.init.zeros_(self.e_in.weight)
-            nn.init.zeros_(self.e_in.bias)
-            # e_t standardization and the ridge predictor e_hat = w . pooled(c_std) + b
-            self.register_buffer("intensity_mean", torch.zeros(1))
-            self.register_buffer("intensity_std", torch.ones(1))
-            self.register_buffer("intensity_w", torch.zeros(cfg.music_dim))
-            self.register_buffer("intensity_b", torch.zeros(1))
         self.ada = nn.Linear(d, 6 * d)  # cond_t -> shift/scale/gate, shared by all blocks
         nn.init.zeros_(self.ada.weight)
         nn.init.zeros_(self.ada.bias)
@@ -197,41 +138,18 @@ class Denoiser(nn.Module):
             nn.init.zeros_(m.bias)
         self._frozen: dict | None = None  # inference graphs by input shape, after ``warm_up``
 
-    def pooled_music(self, c_std: torch.Tensor) -> torch.Tensor:
-        """Causal mean of standardized music features over each token's last ``intensity_pool``
-        tokens, (..., N, Dc) -> same; the oldest tokens repeat the first one (what the clip-level
-        fit does at a clip's start)."""
-        m = int(self.cfg.intensity_pool)
-        pad = torch.cat([c_std[..., :1, :].expand(*c_std.shape[:-2], m, c_std.shape[-1]), c_std], -2)
-        cs = torch.cumsum(pad, -2)
-        return (cs[..., m:, :] - cs[..., :-m, :]) / m
-
-    def predict_intensity(self, c: torch.Tensor) -> torch.Tensor:
-        """Dance intensity (m/s) predicted from raw music features c (B, N, Dc) -> (B, N);
-        causal within the buffer."""
-        pooled = self.pooled_music((c - self.music_mean) / self.music_std)
-        return (pooled @ self.intensity_w + self.intensity_b).clamp(min=0.0)
-
-    def forward(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None,
-                intensity: torch.Tensor | None = None) -> torch.Tensor:
-        """Raw network output (x0_hat, v_hat or F by ``cfg.prediction``), (B, N, Dz).
+    def forward(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None) -> torch.Tensor:
+        """Raw network output (v_hat or x0_hat by ``cfg.prediction``), (B, N, Dz).
 
         x (B, N, Dz) noisy latents; k (B, N) noise levels; c (B, N, Dc) raw music features;
         null (B,) or (B, N) bool, True = use the learned null condition instead of c.
-        intensity (B, N) dance intensity in m/s (training: the ground truth's); None = predicted
-        from c. Ignored unless ``cfg.intensity``.
         """
         B, N, _ = x.shape
         if N > self.cfg.max_tokens:
             raise ValueError(f"buffer of {N} tokens exceeds max_tokens={self.cfg.max_tokens}")
         pos = self.pos[:N].flip(0)  # last token -> pos[0]
-        if self.cfg.prediction == "edm":
-            x = x * self._edm_d(k).rsqrt()[..., None]  # c_in: unit-variance input at every k
         h = self.x_in(x) + pos
         music = self.c_in((c - self.music_mean) / self.music_std)
-        if self.cfg.intensity:
-            e = self.predict_intensity(c) if intensity is None else intensity.to(music.dtype)
-            music = music + self.e_in(((e - self.intensity_mean) / self.intensity_std)[..., None])
         if null is not None:
             null = null.to(torch.bool)
             if null.dim() == 1:
@@ -245,28 +163,14 @@ class Denoiser(nn.Module):
         s, b = self.ada_out(cond).chunk(2, dim=-1)
         return self.out(self.norm_out(h) * (1 + s) + b)
 
-    def _edm_d(self, k: torch.Tensor) -> torch.Tensor:
-        s2 = self.cfg.sigma_data ** 2
-        return s2 * (1 - k) ** 2 + k ** 2
-
-    def _edm_coeffs(self, k: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(c_skip, c_out), each (B, N, 1): x0_hat = c_skip x + c_out F."""
-        s, d = self.cfg.sigma_data, self._edm_d(k)
-        return (s * s * (1 - k) / d)[..., None], (s * k * d.rsqrt())[..., None]
-
     def to_velocity(self, out: torch.Tensor, x: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
         if self.cfg.prediction == "v":
             return out
-        if self.cfg.prediction == "edm":
-            # v = (x - c_skip x - c_out F) / k, with the 1/k cancelled by hand (exact at k = 0)
-            s, d = self.cfg.sigma_data, self._edm_d(k)
-            return ((k - s * s * (1 - k)) / d)[..., None] * x - (s * d.rsqrt())[..., None] * out
         return (x - out) / k.clamp(min=self.cfg.k_min)[..., None]
 
-    def velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None,
-                 intensity: torch.Tensor | None = None) -> torch.Tensor:
+    def velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None) -> torch.Tensor:
         """v = dx/dk (B, N, Dz); Euler step x <- x - v * dk. See ``forward`` for arguments."""
-        return self.to_velocity(self(x, k, c, null, intensity), x, k)
+        return self.to_velocity(self(x, k, c, null), x, k)
 
     def fast_velocity(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor) -> torch.Tensor:
         """``velocity`` for inference: the same network traced and frozen by TorchScript once per
@@ -349,75 +253,28 @@ class Denoiser(nn.Module):
 
     def predict_x0(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, null: torch.Tensor | None = None) -> torch.Tensor:
         out = self(x, k, c, null)
-        if self.cfg.prediction == "edm":
-            c_skip, c_out = self._edm_coeffs(k)
-            return c_skip * x + c_out * out
         return out if self.cfg.prediction == "x0" else x - k[..., None] * out
 
     def loss(self, x0: torch.Tensor, c: torch.Tensor, k: torch.Tensor, generator: torch.Generator | None = None,
-             null: torch.Tensor | None = None, loss_mask: torch.Tensor | None = None,
-             intensity: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
+             null: torch.Tensor | None = None, loss_mask: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
         """Flow-matching loss in velocity space, masked to tokens with k > 0.
 
         x0 (B, N, Dz) clean (normalized) latents, c (B, N, Dc), k (B, N). ``null`` (B,) bool;
         when None it is drawn with probability ``cfg.p_uncond`` per sample. ``loss_mask``
-        (B, N) bool narrows the loss further (rollout rows: the window only). ``intensity``
-        (B, N): the ground truth's dance intensity (``cfg.intensity``; None = predicted)."""
+        (B, N) bool narrows the loss further (rollout rows: the window only)."""
         B = x0.shape[0]
-        eps = ar1_noise(tuple(x0.shape), self.cfg.noise_rho, generator, x0.device, x0.dtype)
+        eps = torch.randn(tuple(x0.shape), generator=generator, device=x0.device, dtype=x0.dtype)
         if null is None:
             null = torch.rand(B, generator=generator, device=x0.device) < self.cfg.p_uncond
         kk = k[..., None]
         x = (1 - kk) * x0 + kk * eps
         v_target = eps - x0
-        v_hat = self.velocity(x, k, c, null, intensity)
+        v_hat = self.velocity(x, k, c, null)
         mask = (k > 0) if loss_mask is None else (k > 0) & loss_mask.to(torch.bool)
         mask = mask.to(x0.dtype)
         err = (v_hat - v_target).pow(2).mean(-1)
         loss = (err * mask).sum() / mask.sum().clamp(min=1.0)
         return loss, {"loss": loss.item(), "frac_active": mask.mean().item()}
-
-
-def fit_intensity(model: Denoiser, music: list, intensity: list, ridge: float = 1.0,
-                  val: tuple[list, list] | None = None) -> dict[str, float]:
-    """Fit the inference-time intensity predictor of ``model`` (``cfg.intensity``) in place:
-    ridge regression from the causally pooled, standardized music features of whole clips
-    (``music`` (T_i, Dc) raw, as the model standardizes them; fit ``music_mean/std`` first) to
-    their dance intensity (``intensity`` (T_i,) m/s), and the standardization of e_t. Returns
-    the fit's R^2, the target's mean and std, and with ``val`` ((music, intensity) of held-out
-    clips) the predictor's R^2 there (``val_r2``)."""
-    import numpy as np
-
-    if not model.cfg.intensity:
-        raise ValueError("fit_intensity: the model is not intensity-conditioned (cfg.intensity=False)")
-    def design(mus: list, ints: list) -> tuple[np.ndarray, np.ndarray]:
-        X, y = [], []
-        with torch.no_grad():
-            for c, e in zip(mus, ints):
-                T = min(len(c), len(e))
-                cs = (torch.as_tensor(np.asarray(c[:T]), dtype=torch.float32) - model.music_mean) / model.music_std
-                X.append(model.pooled_music(cs).double().numpy())
-                y.append(np.asarray(e[:T], np.float64))
-        X = np.concatenate(X)
-        return np.c_[X, np.ones(len(X))], np.concatenate(y)
-
-    def r2(A: np.ndarray, y: np.ndarray, w: np.ndarray) -> float:
-        pred = np.clip(A @ w, 0.0, None)  # as predict_intensity clamps
-        return float(1.0 - ((pred - y) ** 2).mean() / max(y.var(), 1e-12))
-
-    A, y = design(music, intensity)
-    reg = ridge * np.eye(A.shape[1])
-    reg[-1, -1] = 0.0  # no penalty on the intercept
-    w = np.linalg.solve(A.T @ A + reg, A.T @ y)
-    with torch.no_grad():
-        model.intensity_w.copy_(torch.from_numpy(w[:-1]).float())
-        model.intensity_b.fill_(float(w[-1]))
-        model.intensity_mean.fill_(float(y.mean()))
-        model.intensity_std.fill_(float(max(y.std(), 1e-3)))
-    out = {"r2": r2(A, y, w), "mean_mps": float(y.mean()), "std_mps": float(y.std())}
-    if val is not None:
-        out["val_r2"] = r2(*design(*val), w)
-    return out
 
 
 class _Velocity(nn.Module):

@@ -4,8 +4,7 @@ Why one latent per frame: the streaming sampler emits exactly one clean token pe
 tick (Algorithm 1: one denoising step per output token). If a latent covered several
 frames, a tick would have to wait for a whole chunk of motion, adding the chunk length
 to the latency; at one latent per frame the decoder can turn every emitted token into
-the frame that is shown at that tick. The diffusion model may still group R frame latents
-into one token (``core.model.primitives``); the decoder then gets them one per tick all the same.
+the frame that is shown at that tick.
 
 Why the decoder is causal: the frame shown at tick t may only use tokens emitted up to
 t. The decoder is a stack of causal dilated residual convolutions over latents, so

@@ -23,7 +23,6 @@ from typing import Protocol
 
 import torch
 
-from core.model.denoiser import ar1_noise
 from core.model.schedules import mono_schedule, trap_schedule
 from core.sampling.guidance import guided_euler_step
 
@@ -36,7 +35,7 @@ class VelocityModel(Protocol):
 class SamplerParams:
     """Live sampler settings (a snapshot; the engine swaps it between ticks)."""
 
-    window: int = 10  # l: tokens being denoised; also the latency in tokens (frames x frames_per_token)
+    window: int = 10  # l: tokens being denoised; also the latency in frames
     guidance: float = 1.0  # w
     l_ctx: int = 8  # clean context before the window (trapezoid schedule)
     l_hist: int = 8  # ramp length of the noisier distant history
@@ -60,8 +59,6 @@ class StreamingSampler:
         self.dz, self.dc, self.max_tokens, self.batch, self.dtype = latent_dim, music_dim, max_tokens, batch, dtype
         self.params = self._check(params)
         self.gen = torch.Generator().manual_seed(int(seed))
-        # the model's noise process along time (DenoiserConfig.noise_rho; 0 = i.i.d. per token)
-        self.rho = float(getattr(getattr(model, "cfg", None), "noise_rho", 0.0))
         self.tau = 0  # tokens emitted so far
         self.nan_resets = 0
         z0 = torch.zeros(batch, latent_dim, dtype=dtype) if init_latent is None else init_latent.to(dtype).expand(batch, latent_dim)
@@ -76,8 +73,7 @@ class StreamingSampler:
         self.k = torch.zeros(batch, n_hist, dtype=dtype)
         levels = torch.arange(1, l, dtype=dtype) / l  # levels after the next append shifts them
         # The window before the first append: l-1 tokens at levels 1/l .. (l-1)/l.
-        eps = self._noise_seq(batch, l - 1)
-        self._last_eps = eps[:, -1]  # the newest token's noise: the next appended one continues it
+        eps = self._noise(batch, l - 1)
         xw = (1 - levels)[None, :, None] * z0[:, None] + levels[None, :, None] * eps
         self.x = torch.cat([self.x, xw], 1)
         self.c = torch.cat([self.c, c0[:, None].repeat(1, l - 1, 1)], 1)
@@ -86,10 +82,9 @@ class StreamingSampler:
         self.next_emit = -(l - 1)  # the start-up history (rest) counts as already emitted
 
     # ------------------------------------------------------------------ helpers
-    def _noise_seq(self, batch: int, n: int, prev: torch.Tensor | None = None) -> torch.Tensor:
-        """(batch, n, Dz) noise along time, as the model was trained with (``ar1_noise``; for
-        rho = 0 plain ``randn`` draws)."""
-        return ar1_noise((batch, n, self.dz), self.rho, self.gen, dtype=self.dtype, prev=prev)
+    def _noise(self, batch: int, n: int) -> torch.Tensor:
+        """(batch, n, Dz) standard normal noise from the stream's generator."""
+        return torch.randn((batch, n, self.dz), generator=self.gen, dtype=self.dtype)
 
     def _check(self, p: SamplerParams) -> SamplerParams:
         if p.sampler not in ("tg", "cfg"):
@@ -102,8 +97,7 @@ class StreamingSampler:
 
     @property
     def latency_frames(self) -> int:
-        """Steps between the newest music a token hears and the step that emits it (frames at
-        one token per frame; the engine multiplies by its frames per token)."""
+        """Steps (frames) between the newest music a token hears and the step that emits it."""
         return self.params.window
 
     def set_params(self, params: SamplerParams) -> None:
@@ -124,7 +118,7 @@ class StreamingSampler:
         tg = p.sampler == "tg"
         # TG re-noises the clean history to the trapezoid levels; CFG needs neither input.
         k_hist = self._trap_levels(N, p) if tg else self.k[0]
-        eps2 = self._noise_seq(B, N) if tg else self.x
+        eps2 = self._noise(B, N) if tg else self.x
         g = torch.tensor(p.guidance, dtype=self.dtype)
         d = torch.tensor(dt, dtype=self.dtype)
         fast = getattr(self.model, "fast_guided_step", None)
@@ -154,9 +148,7 @@ class StreamingSampler:
         p = self.params
         B = self.batch
         c_new = c_new.to(self.dtype).reshape(B, self.dc)
-        fresh = self._noise_seq(B, 1, prev=self._last_eps)
-        self._last_eps = fresh[:, 0]
-        self._append(fresh, c_new[:, None], torch.ones(B, 1, dtype=self.dtype))
+        self._append(self._noise(B, 1), c_new[:, None], torch.ones(B, 1, dtype=self.dtype))
         dt = 1.0 / (p.window * p.substeps)
         for _ in range(p.substeps):
             self._solver_step(dt)
@@ -214,7 +206,7 @@ class StreamingSampler:
             self.x[b][bad_clean] = last
             noisy = ~clean[b]
             kk = self.k[b][noisy][:, None]
-            eps = self._noise_seq(1, int(noisy.sum()))[0]
+            eps = self._noise(1, int(noisy.sum()))[0]
             self.x[b][noisy] = (1 - kk) * last + kk * eps
 
     def _relevel(self, new_window: int) -> None:

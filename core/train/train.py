@@ -24,11 +24,10 @@ from typing import Any, Callable
 import numpy as np
 import torch
 
-from core.data.dataset import FrameCrops, LatentCrops, dance_intensity, encode_latents, load_corpus, music_features
+from core.data.dataset import FrameCrops, LatentCrops, encode_latents, load_corpus, music_features
 from core.model.ar_baseline import ARBaseline, ARConfig
 from core.model.checkpoint import load_module, read_meta, save_module, save_tensors
-from core.model.denoiser import Denoiser, DenoiserConfig, fit_intensity
-from core.model.primitives import stack_clips
+from core.model.denoiser import Denoiser, DenoiserConfig
 from core.model.schedules import ScheduleConfig, sample_hybrid_schedule
 from core.model.vae import MotionVAE, VAEConfig
 from core.motion.normalize import Normalizer
@@ -99,13 +98,6 @@ PRESETS: dict[str, Preset] = {
         df_prediction={"librosa": "x0"},
     ),
 }
-# Motion-primitive tokens (core.model.primitives): the default recipe with one diffusion token per
-# 4 frames, so the 28-token buffer holds 3.7 s; window 6 by default (latency 6 x 4 = 24 frames),
-# trained on windows of 4-10 tokens. Measured against the default (README): calmer, worse BAS; not shipped.
-PRESETS["primitive4"] = replace(
-    PRESETS["default"], df=replace(PRESETS["default"].df, frames_per_token=4, window=6),
-    schedule=replace(PRESETS["default"].schedule, window=(4, 10)), rollout_train={}, df_prediction={})
-
 
 def get_preset(name: str) -> Preset:
     if name not in PRESETS:
@@ -229,22 +221,13 @@ def _latent_data(data_dir: Path, out_dir: Path, vae_dir: Path, music_dir: Path, 
     return vae, lat(train), (lat(val) if val is not train else None), mus_tr, mus_va, train
 
 
-def _intensities(data_dir: Path, train_clips, with_val: bool):
-    """Ground-truth dance intensity per train clip and (when there is a val split) per val clip."""
-    e_tr = [dance_intensity(c.features) for c in train_clips]
-    e_va = [dance_intensity(c.features) for c in _splits(data_dir)[1]] if with_val else None
-    return e_tr, e_va
-
-
 def _df_val_fn(vcrops: LatentCrops, sched: ScheduleConfig, N: int, tc: TrainConfig, dev) -> Callable[[torch.nn.Module], float]:
-    """Validation loss of a denoiser on fixed hybrid-schedule batches of ``vcrops`` (with the
-    ground truth's intensity when the crops carry it)."""
+    """Validation loss of a denoiser on fixed hybrid-schedule batches of ``vcrops``."""
     def vsample(g):
-        z, c, *e = vcrops.sample(tc.batch, g)
-        return z, c, sample_hybrid_schedule(tc.batch, N, sched, g)[0], (e[0] if e else None)
+        z, c = vcrops.sample(tc.batch, g)
+        return z, c, sample_hybrid_schedule(tc.batch, N, sched, g)[0]
 
-    return _val_fn(vsample, lambda m, b, g: m.loss(b[0].to(dev), b[1].to(dev), b[2].to(dev), g,
-                                                   intensity=None if b[3] is None else b[3].to(dev))[0], tc.val_batches)
+    return _val_fn(vsample, lambda m, b, g: m.loss(b[0].to(dev), b[1].to(dev), b[2].to(dev), g)[0], tc.val_batches)
 
 
 def _music_stats(mus: list[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
@@ -256,24 +239,16 @@ def _music_stats(mus: list[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
 def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=None, preset: str = "default",
              steps: int | None = None, device: str = "auto", seed: int = 0, prediction: str | None = None,
              schedule: str = "hybrid", resume: bool = True, callback=None, music_encoder=None,
-             threads: int | None = 2, budget_scale: float | None = 1.0, intensity: bool | None = None,
-             noise_rho: float | None = None, frames_per_token: int | None = None) -> dict[str, Any]:
+             threads: int | None = 2, budget_scale: float | None = 1.0) -> dict[str, Any]:
     """Train the latent diffusion-forcing denoiser on ``encoder`` music features -> df_<encoder>.*
 
     ``vae_dir`` (default ``out_dir``) holds vae.*, feature_norm, latent_norm; ``music_dir``
     (default ``out_dir``) the music encoder checkpoint. ``music_encoder`` (an object with
-    ``encode_offline(audio) -> (T, D)``) overrides core.audio.make_encoder (tests).
-    ``intensity`` (None: the preset's): condition on the dance intensity e_t
-    (``core.model.denoiser``), with its music -> intensity predictor fitted on the train split.
-    ``noise_rho`` (None: the preset's): the diffusion noise's correlation along time
-    (``core.model.denoiser.ar1_noise``). ``frames_per_token`` (None: the preset's): frames per
-    diffusion token (``core.model.primitives``)."""
+    ``encode_offline(audio) -> (T, D)``) overrides core.audio.make_encoder (tests)."""
     if encoder not in ("vqpae", "librosa"):
         raise ValueError(f"--encoder must be vqpae or librosa, got {encoder!r}")
     if schedule not in ("hybrid", "random"):
         raise ValueError(f"--schedule must be hybrid or random, got {schedule!r}")
-    if noise_rho is not None and not 0.0 <= noise_rho < 1.0:
-        raise ValueError(f"--noise-rho must be in [0, 1), got {noise_rho}")
     P = get_preset(preset)
     tc = _with_steps(P.df_train[encoder], steps, budget_scale)
     dev, d = setup(device, threads)
@@ -282,52 +257,35 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
     music_dir = Path(music_dir) if music_dir is not None else out_dir
     vae, lat_tr, lat_va, mus_tr, mus_va, train_clips = _latent_data(data_dir, out_dir, vae_dir, music_dir, encoder, music_encoder, d)
     n_clips = len(train_clips)
-    R = int(P.df.frames_per_token if frames_per_token is None else frames_per_token)
-    if R < 1:
-        raise ValueError(f"frames_per_token must be >= 1, got {R}")
     events = [c.transitions() for c in train_clips]
-    if R > 1:  # motion-primitive tokens (core.model.primitives): every clip once per grid phase
-        if (P.df.intensity if intensity is None else bool(intensity)):
-            raise ValueError("intensity conditioning works with one token per frame only (frames_per_token = 1)")
-        lat_tr, mus_tr, events = stack_clips(lat_tr, mus_tr, R, events)
-        if lat_va is not None:
-            lat_va, mus_va, _ = stack_clips(lat_va, mus_va, R, all_phases=False)
-    cfg = replace(P.df, frames_per_token=R, latent_dim=R * vae.cfg.latent_dim, music_dim=int(mus_tr[0].shape[1]), music_encoder=encoder,
-                  prediction=prediction or P.df_prediction.get(encoder, P.df.prediction),
-                  intensity=P.df.intensity if intensity is None else bool(intensity),
-                  noise_rho=P.df.noise_rho if noise_rho is None else float(noise_rho))
+    cfg = replace(P.df, latent_dim=vae.cfg.latent_dim, music_dim=int(mus_tr[0].shape[1]), music_encoder=encoder,
+                  prediction=prediction or P.df_prediction.get(encoder, P.df.prediction))
     sched = P.schedule if schedule == "hybrid" else replace(P.schedule, p_random=1.0, p_mono=0.0, p_trap=0.0)
     torch.manual_seed(seed)
     model = Denoiser(cfg)
     model.music_mean.copy_(_music_stats(mus_tr)[0])
     model.music_std.copy_(_music_stats(mus_tr)[1])
-    e_tr = e_va = None
-    extra: dict[str, Any] = {}
-    if cfg.intensity:  # ground-truth e_t for training; the inference predictor fitted on the train split
-        e_tr, e_va = _intensities(data_dir, train_clips, lat_va is not None)
-        extra["intensity_fit"] = fit_intensity(model, mus_tr, e_tr, val=None if e_va is None else (mus_va, e_va))
-    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, events, tc.p_event_crop, event_span=max(1, 45 // R),
-                        intensity=e_tr)
-    vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens, intensity=e_va) if lat_va is not None else crops
+    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, events, tc.p_event_crop)
+    vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens) if lat_va is not None else crops
     N = cfg.max_tokens
 
     def batch_loss(lm, g):
-        z, c, *e = crops.sample(tc.batch, g)
+        z, c = crops.sample(tc.batch, g)
         n = N
         if tc.p_short_crop > 0 and float(torch.rand((), generator=g)) < tc.p_short_crop:
             n = int(torch.randint(1, N, (), generator=g))  # a stream that has just started
-            z, c, e = z[:, -n:], c[:, -n:], [x[:, -n:] for x in e]
+            z, c = z[:, -n:], c[:, -n:]
         k, _ = sample_hybrid_schedule(tc.batch, n, sched, g)
-        return lm(z.to(dev), c.to(dev), k.to(dev), g, intensity=e[0].to(dev) if e else None)
+        return lm(z.to(dev), c.to(dev), k.to(dev), g)
 
     val_fn = _df_val_fn(vcrops, sched, N, tc, dev)
     name = f"df_{encoder}"
     ema, report = run(name, model, batch_loss, val_fn, tc, out_dir, dev, d, seed, resume, callback,
                       meta={"preset": preset, "encoder": encoder, "prediction": cfg.prediction, "schedule": schedule,
-                            "clips": n_clips, **extra})
+                            "clips": n_clips})
     if d.main:
         save_module(out_dir / name, ema.cpu(), "denoiser",
-                    extra={"preset": preset, "schedule": dataclasses.asdict(sched), "train_schedule": schedule, **extra})
+                    extra={"preset": preset, "schedule": dataclasses.asdict(sched), "train_schedule": schedule})
     barrier(d)
     return report
 
@@ -376,35 +334,25 @@ def train_rollout(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music
     vae, lat_tr, lat_va, mus_tr, mus_va, train_clips = _latent_data(data_dir, out_dir, vae_dir, music_dir, encoder, music_encoder, d)
     model = load_module(base, kind="denoiser")
     cfg, meta = model.cfg, read_meta(base)
-    if int(cfg.frames_per_token) != 1:
-        raise ValueError(f"{stem}.json: the rollout fine-tune works with one token per frame only "
-                         f"(this model has {cfg.frames_per_token} frames per token)")
     sched = ScheduleConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in meta.get("schedule", {}).items()})
     rc = P.rollout
     if not 0 < rc.rows < tc.batch:
         raise ValueError(f"rollout rows must be in [1, batch - 1] = [1, {tc.batch - 1}], got {rc.rows}")
     events = [c.transitions() for c in train_clips]
-    # an intensity-conditioned df: corpus rows get the ground truth's e_t, rollout rows (whose
-    # window is a moved corpus window) the music's predicted one
-    e_tr, e_va = _intensities(data_dir, train_clips, lat_va is not None) if cfg.intensity else (None, None)
-    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, events, tc.p_event_crop, intensity=e_tr)
-    vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens, intensity=e_va) if lat_va is not None else crops
+    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, events, tc.p_event_crop)
+    vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens) if lat_va is not None else crops
     pool = RolloutPool(lat_tr, mus_tr, cfg.max_tokens, cfg.window, rc, events=events, p_event=tc.p_event_crop,
                        schedule=sched)
     N, n_corpus = cfg.max_tokens, tc.batch - rc.rows
     model.train()
 
     def batch_loss(lm, g):
-        z, c, *e = crops.sample(n_corpus, g)
+        z, c = crops.sample(n_corpus, g)
         k, _ = sample_hybrid_schedule(n_corpus, N, sched, g)
         zr, cr, kr, mr = pool.take(model, rc.rows, g)
         mask = torch.cat([torch.ones(n_corpus, N, dtype=torch.bool), mr])
-        e_all = None
-        if e:
-            with torch.no_grad():
-                e_all = torch.cat([e[0], model.predict_intensity(cr)]).to(dev)
         loss, logs = lm(torch.cat([z, zr]).to(dev), torch.cat([c, cr]).to(dev), torch.cat([k, kr]).to(dev), g,
-                        loss_mask=mask.to(dev), intensity=e_all)
+                        loss_mask=mask.to(dev))
         return loss, {**logs, "refills": pool.refills}
 
     val_fn = _df_val_fn(vcrops, sched, N, tc, dev)

@@ -17,21 +17,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("what", choices=["vae", "music", "df", "rollout", "ar", "all"])
     p.add_argument("--data", required=True, help="corpus directory (index.json)")
     p.add_argument("--out", required=True, help="checkpoint directory to write (and resume from)")
-    p.add_argument("--preset", default="default", choices=["tiny", "default", "primitive4"],
-                   help="training recipe; primitive4: the default with one diffusion token per 4 frames")
+    p.add_argument("--preset", default="default", choices=["tiny", "default"],
+                   help="training recipe: default (the shipped one) or tiny (seconds, for tests)")
     p.add_argument("--steps", type=int, default=None, help="override the preset's step count")
     p.add_argument("--device", default="auto", help="auto|cpu|cuda")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--encoder", default="vqpae", choices=["vqpae", "librosa"], help="music features (df, ar)")
     p.add_argument("--vae", default=None, help="dir with vae.* and the normalizers (default: --out)")
     p.add_argument("--music", default=None, help="dir with the music encoder checkpoint (default: --out)")
-    p.add_argument("--prediction", default=None, choices=["x0", "v", "edm"],
-                   help="denoiser output: x0, v, or edm (Karras preconditioning); default: the preset's (default preset: v for vqpae, x0 for librosa)")
+    p.add_argument("--prediction", default=None, choices=["v", "x0"],
+                   help="denoiser output; default: the preset's (v for vqpae, x0 for librosa)")
     p.add_argument("--schedule", default="hybrid", choices=["hybrid", "random"], help="training noise schedules (df)")
-    p.add_argument("--intensity", action="store_true",
-                   help="df: condition on the dance intensity, predicted from the music at inference (README)")
-    p.add_argument("--noise-rho", type=float, default=None,
-                   help="df: correlation of the diffusion noise between consecutive tokens (default: the preset's, 0)")
     p.add_argument("--budget-scale", type=float, default=1.0,
                    help="scale the default preset's wall-clock budgets (0 = no budget: run every step)")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads per process (default 2)")
@@ -57,8 +53,7 @@ def handler(args: argparse.Namespace) -> int:
         rep = T.train_music(args.data, args.out, steps=args.steps, **common)
     elif args.what == "df":
         rep = T.train_df(args.data, args.out, args.encoder, vae_dir=args.vae, music_dir=args.music, steps=args.steps,
-                         prediction=args.prediction, schedule=args.schedule, resume=resume,
-                         intensity=True if args.intensity else None, noise_rho=args.noise_rho, **common, **budget)
+                         prediction=args.prediction, schedule=args.schedule, resume=resume, **common, **budget)
     elif args.what == "rollout":
         rep = T.train_rollout(args.data, args.out, args.encoder, vae_dir=args.vae, music_dir=args.music, steps=args.steps,
                               resume=resume, **common, **budget)
