@@ -8,7 +8,8 @@ import torch
 from core.audio import HOP, SR, make_encoder
 from core.audio.librosa_features import DIM as LIBROSA_DIM, SL_TEMPO, LibrosaStream
 from core.audio.synthetic import click_track, write_click_corpus
-from core.audio.vqpae import CONFIG_NAME, VQPAE, VQPAEConfig, VQPAEEncoder, load_checkpoint, save_checkpoint
+from core.audio.vqpae import VQPAE, VQPAEConfig
+from core.audio.vqpae_encoder import CONFIG_NAME, VQPAEEncoder, load_checkpoint, save_checkpoint
 
 
 @pytest.fixture(scope="module")
@@ -221,3 +222,31 @@ def test_a_config_with_the_retired_beat_phase_or_silence_gate_loads_only_where_t
     for key in ("beat_phase", "silence_gate"):
         with pytest.raises(ValueError, match=f"{key}=True.*did not ship"):
             VQPAEConfig.from_dict({**old, key: True})
+
+
+def test_the_numpy_stream_equals_the_torch_module_on_the_shipped_weights():
+    """The live tick runs the VQ-PAE in NumPy (``core.audio.vqpae_stream``, for speed); on the
+    shipped checkpoint, over a demo track with a mute, it gives the torch module's rows (float64
+    inference on both) and, in float32, the rows the module gives in float32 up to rounding."""
+    import copy
+    from pathlib import Path
+
+    from core.audio import load_audio
+    from core.audio.vqpae_stream import VQPAEStream
+
+    root = Path(__file__).resolve().parents[1]
+    ckpt, track = root / "assets" / "checkpoints" / "default", root / "assets" / "demo" / "house_drop.ogg"
+    if not (ckpt / CONFIG_NAME).exists() or not track.exists():
+        pytest.skip("the shipped checkpoint or demo track is absent")
+    model = load_checkpoint(ckpt)
+    audio = load_audio(track)[: 10 * SR].copy()
+    audio[6 * SR: 7 * SR] = 0.0  # a mute: the loudness channel and the fading periodic state
+    n = len(audio) // HOP
+    s = VQPAEStream(model)
+    rows = np.stack([s.step(audio[i * HOP: (i + 1) * HOP]) for i in range(n)])
+    ref = copy.deepcopy(model).double().encode_audio(audio)[:n]
+    v = model.cfg.vq_dim
+    assert np.abs(rows - ref).max() <= 1e-5
+    assert np.array_equal(rows[:, :v], ref[:, :v])  # the same RVQ codes on every frame
+    ref32 = model.encode_audio(audio)[:n]  # the float32 module: its atan2 phase rounds differently
+    assert np.abs(rows - ref32).max() <= 1e-3

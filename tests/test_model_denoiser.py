@@ -109,7 +109,7 @@ def test_the_frozen_inference_graph_matches_eager_and_is_dropped_when_weights_ch
 
 
 def test_the_frozen_guided_step_matches_the_eager_guided_step():
-    from core.sampling.guidance import guided_euler_step
+    from core.model.guidance import guided_euler_step
 
     m = make("x0", mlp_act="silu").eval()
     for p in m.parameters():
@@ -148,3 +148,23 @@ def test_a_config_with_the_fields_of_retired_experiments_loads_at_their_shipped_
             config_from_dict(DenoiserConfig, {**d, key: used})
     with pytest.raises(ValueError, match="'edm' was an experiment"):
         Denoiser(config_from_dict(DenoiserConfig, {**d, "prediction": "edm"}))
+
+
+def test_the_model_and_its_fast_path_never_import_the_sampler():
+    """Arrows one way: core.sampling imports core.model, never the reverse (the traced guided
+    step lives in core.model.guidance)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys, torch\n"
+            "from core.model.bundle import load_bundle\n"
+            "from core.model.denoiser import Denoiser, DenoiserConfig\n"
+            "m = Denoiser(DenoiserConfig(latent_dim=4, music_dim=3, d_model=16, n_layers=1, n_heads=2, max_tokens=6)).eval()\n"
+            "m.warm_up(2)\n"
+            "bad = sorted(n for n in sys.modules if n.startswith(('core.sampling', 'core.engine', 'core.train', 'core.eval')))\n"
+            "assert not bad, bad\n")
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
+                       env={**__import__("os").environ, "PYTHONPATH": str(root)})
+    assert r.returncode == 0, r.stderr[-2000:]

@@ -61,7 +61,7 @@ def make_encoder(kind: str = "vqpae", checkpoint_dir: str | Path | None = None, 
 
         return LibrosaEncoder()
     if kind == "vqpae":
-        from core.audio.vqpae import VQPAEEncoder
+        from core.audio.vqpae_encoder import VQPAEEncoder
 
         return VQPAEEncoder(seed=seed, checkpoint_dir=checkpoint_dir)
     raise ValueError(f"unknown music encoder {kind!r} (expected 'vqpae' or 'librosa')")

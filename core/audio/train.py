@@ -17,7 +17,8 @@ import numpy as np
 import torch
 
 from core.audio.io import HOP, load_audio
-from core.audio.vqpae import VQPAE, VQPAEConfig, save_checkpoint
+from core.audio.vqpae import VQPAE, VQPAEConfig
+from core.audio.vqpae_encoder import save_checkpoint
 
 PRESETS: dict[str, dict[str, Any]] = {
     # For tests and smoke runs: seconds on a CPU.

@@ -32,6 +32,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from core.model.guidance import GuidedStep, guided_euler_step
+
 
 PREDICTIONS = ("v", "x0")
 
@@ -188,12 +190,10 @@ class Denoiser(nn.Module):
     def fast_guided_step(self, x: torch.Tensor, k: torch.Tensor, c: torch.Tensor, eps2: torch.Tensor,
                          k_hist: torch.Tensor, guidance: torch.Tensor, dt: torch.Tensor,
                          tg: bool) -> tuple[torch.Tensor, torch.Tensor]:
-        """``core.sampling.guidance.guided_euler_step`` on this model: guidance mix, both
+        """``core.model.guidance.guided_euler_step`` on this model: guidance mix, both
         branches' forward and the Euler step as one frozen graph per (streams, mode), under the
         same conditions as ``fast_velocity`` (after ``warm_up``, full buffer, inference);
         otherwise the same function runs eagerly."""
-        from core.sampling.guidance import GuidedStep, guided_euler_step
-
         def eager(*a):
             return guided_euler_step(self.velocity, *a, tg=tg)
 

@@ -24,7 +24,7 @@ from typing import Protocol
 import torch
 
 from core.model.schedules import mono_schedule, trap_schedule
-from core.sampling.guidance import guided_euler_step
+from core.model.guidance import guided_euler_step
 
 
 class VelocityModel(Protocol):
@@ -111,7 +111,7 @@ class StreamingSampler:
 
     # ------------------------------------------------------------------ core step
     def _solver_step(self, dt: float) -> None:
-        """One guided Euler step of the whole buffer (``core.sampling.guidance``); through the
+        """One guided Euler step of the whole buffer (``core.model.guidance``); through the
         model's frozen graph where it has one."""
         p = self.params
         B, N, _ = self.x.shape

@@ -10,6 +10,8 @@ unconditional, B..2B-1 conditional), then one Euler step x <- x - v * (k - k_nex
 A pure function of tensors, so the same code runs eagerly and as one TorchScript graph
 (``GuidedStep``, traced by ``Denoiser.fast_guided_step``): on a network this small the
 dozen element-wise ops around the forward cost a tenth of a tick in Python dispatch alone.
+It lives with the model, below the sampler: the model traces it, the sampler
+(``core.sampling.fifo``) calls it, and the model never imports the sampler.
 """
 from __future__ import annotations
 
