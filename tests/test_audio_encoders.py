@@ -136,7 +136,7 @@ def corpus(tmp_path_factory):
 
 def test_train_tiny_and_probe(tmp_path, corpus):
     from core.audio.probe import compare_encoders
-    from core.audio.train import train_music
+    from core.train.music import train_music
 
     m = train_music(corpus, tmp_path / "ck", preset="tiny", steps=6, progress=False)
     assert (tmp_path / "ck" / "music.safetensors").exists() and (tmp_path / "ck" / "music_metrics.json").exists()

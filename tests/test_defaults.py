@@ -41,7 +41,7 @@ def test_a_shipped_config_is_the_defaults_but_for_named_fields(name, cls, differ
 
 
 def test_the_shipped_recipe_is_the_defaults():
-    from core.audio.train import PRESETS as MUSIC_PRESETS
+    from core.train.music import PRESETS as MUSIC_PRESETS
     from core.train.train import PRESETS
 
     p = PRESETS["default"]

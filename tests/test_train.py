@@ -154,7 +154,6 @@ def test_ddp_two_processes_gloo(corpus, tmp_path):
 @pytest.mark.slow
 def test_train_all_tiny_cli_with_real_music_encoders(corpus, tmp_path):
     """The documented one command, tiny preset, real core.audio encoders (VQ-PAE trained)."""
-    pytest.importorskip("core.audio.train")
     from discoforcing.cli import main
 
     out = tmp_path / "all"

@@ -2,7 +2,8 @@
 
 Internal audio is mono float32 at ``SR`` = 22050 Hz; one music frame (30 fps) is ``HOP`` =
 735 samples; frame t covers samples [t*HOP, (t+1)*HOP) and a feature row t may use audio
-up to (t+1)*HOP only. Heavy parts (torch model, training, probe) import lazily.
+up to (t+1)*HOP only. Heavy parts (the VQ-PAE model, the probe) import lazily; the VQ-PAE
+trainer is in ``core.train.music``.
 """
 from core.audio.io import HOP, SR, AudioClipWarning, AudioError, AudioStream, Resampler, load_audio, open_stream
 from core.audio.sources import (

@@ -1,4 +1,4 @@
-"""Training recipes: ``train_vae``, ``train_music`` (delegates to core.audio), ``train_df``,
+"""Training recipes: ``train_vae``, ``train_music`` (the VQ-PAE, ``core.train.music``), ``train_df``,
 ``train_rollout`` (own-history fine-tune of a trained df; the shipped recipe runs it on
 df_vqpae), ``train_ar``
 and ``train_all`` (the shipped recipe, in order, into one checkpoint dir).
@@ -178,11 +178,9 @@ def train_vae(data_dir, out_dir, preset: str = "default", steps: int | None = No
 
 # -- music ---------------------------------------------------------------------------------------
 def train_music(data_dir, out_dir, preset: str = "default", steps: int | None = None, device: str = "auto", seed: int = 0):
-    """Train the VQ-PAE music encoder (written by core.audio) into ``out_dir``."""
-    try:
-        from core.audio.train import train_music as _train_music
-    except ImportError as e:
-        raise RuntimeError(f"music encoder training is not available (core.audio.train: {e})") from e
+    """Train the VQ-PAE music encoder (``core.train.music``) into ``out_dir``."""
+    from core.train.music import train_music as _train_music
+
     if steps is None:
         steps = get_preset(preset).music_steps
     return _train_music(data_dir, out_dir, preset, steps, device, seed)
