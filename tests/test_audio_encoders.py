@@ -8,7 +8,8 @@ import torch
 from core.audio import HOP, SR, make_encoder
 from core.audio.librosa_features import DIM as LIBROSA_DIM, SL_TEMPO, LibrosaStream
 from core.audio.synthetic import click_track, write_click_corpus
-from core.audio.vqpae import CONFIG_NAME, VQPAE, VQPAEConfig, VQPAEEncoder, load_checkpoint, save_checkpoint
+from core.audio.vqpae import VQPAE, VQPAEConfig
+from core.audio.vqpae_encoder import CONFIG_NAME, VQPAEEncoder, load_checkpoint, save_checkpoint
 
 
 @pytest.fixture(scope="module")
@@ -111,7 +112,7 @@ def test_checkpoint_roundtrip_and_validation(tmp_path, music):
     model = VQPAE(cfg)
     save_checkpoint(model, tmp_path / "ck")
     enc = make_encoder("vqpae", tmp_path / "ck")
-    assert enc.dim == 8 + 4 * 2
+    assert enc.dim == 8 + 4 * 2 + 1  # RVQ code, 4 per periodic channel, loudness
     assert np.array_equal(enc.encode_offline(music), VQPAEEncoder(model).encode_offline(music))
     meta = json.loads((tmp_path / "ck" / CONFIG_NAME).read_text())
     meta["config"]["latent"] = 12
@@ -135,7 +136,7 @@ def corpus(tmp_path_factory):
 
 def test_train_tiny_and_probe(tmp_path, corpus):
     from core.audio.probe import compare_encoders
-    from core.audio.train import train_music
+    from core.train.music import train_music
 
     m = train_music(corpus, tmp_path / "ck", preset="tiny", steps=6, progress=False)
     assert (tmp_path / "ck" / "music.safetensors").exists() and (tmp_path / "ck" / "music_metrics.json").exists()
@@ -163,7 +164,7 @@ def test_cli_features_and_probe(tmp_path, corpus, capsys):
     assert f.shape[1] == 38 and f.shape[0] == 45
     assert main(["music", "features", "--audio", str(tmp_path / "a.wav"), "--encoder", "vqpae",
                  "--out", str(out), "--json"]) == 0
-    assert np.load(out).shape[1] == 64
+    assert np.load(out).shape[1] == 65  # the default VQ-PAE: 32 + 4 x 8 + loudness
     (tmp_path / "bad.wav").write_text("hello")
     assert main(["music", "features", "--audio", str(tmp_path / "bad.wav"), "--out", str(out)]) == 2
     capsys.readouterr()
@@ -173,14 +174,13 @@ def test_cli_features_and_probe(tmp_path, corpus, capsys):
 
 
 def test_vqpae_pulse_band_frequency_streams_like_offline_and_reads_a_click_tempo(music):
-    """The shipped preset's periodic frequency (Hann, zero padding, band, sharpened weights,
+    """The default (shipped) periodic frequency (Hann, zero padding, band, sharpened weights,
     log2 feature): streaming == offline, and a channel that is a pure 2 Hz pulse reads 2 Hz."""
     import torch
 
-    from core.audio.train import PRESETS
     from core.audio.vqpae import PeriodicHead
 
-    cfg = VQPAEConfig(**{**PRESETS["default"]["model"]})
+    cfg = VQPAEConfig()
     torch.manual_seed(0)
     enc = VQPAEEncoder(VQPAE(cfg))
     off = enc.encode_offline(music)
@@ -215,57 +215,38 @@ def test_beat_anchor_loss_only_on_annotated_windows():
     assert model.pae.proj.weight.grad[0].abs().sum() > 0
 
 
-def test_beat_phase_channels_are_the_gated_unit_phase_of_channel_0(music):
-    """``beat_phase``: four more channels, channel 0's phase on the unit circle (and its double
-    angle), scaled by tanh(A_0 / amp) and zeroed on silent frames; the stream agrees."""
-    from core.audio.train import PRESETS
-
-    cfg = VQPAEConfig(**{**PRESETS["default"]["model"], "beat_phase": True, "beat_phase_amp": 1.0})
-    torch.manual_seed(0)
-    enc = VQPAEEncoder(VQPAE(cfg))
-    assert enc.dim == cfg.vq_dim + 4 * cfg.pae_channels + 1 + 4
-    audio = music.copy()
-    audio[3 * SR : 4 * SR] = 0.0  # a one-second mute
-    off = enc.encode_offline(audio)
-    s = enc.stream()
-    rows = np.stack([s.step(audio[i * HOP : (i + 1) * HOP]) for i in range(len(off))])
-    assert np.abs(rows - off).max() <= 1e-5
-    v, K = cfg.vq_dim, cfg.pae_channels
-    a_cos, a_sin, energy = off[:, v].astype(np.float64), off[:, v + 1].astype(np.float64), off[:, v + 4 * K]
-    bp = off[:, -4:].astype(np.float64)
-    amp0 = np.hypot(a_cos, a_sin)
-    silent = energy <= cfg.silence_floor
-    # the mute's frames (whose 1024-sample window lies inside it) are silent, the music's are not
-    assert silent[3 * 30 + 2 : 4 * 30].all() and not silent[: 3 * 30].any()
-    gate = np.tanh(amp0 / cfg.beat_phase_amp) * ~silent
-    assert np.allclose(np.hypot(bp[:, 0], bp[:, 1]), gate, atol=1e-5)
-    assert np.allclose(np.hypot(bp[:, 2], bp[:, 3]), gate, atol=1e-5)
-    ok = gate > 0.5  # the same angle as the amplitude-scaled pair, and its double
-    assert np.allclose(bp[ok, 0] * amp0[ok] / gate[ok], a_cos[ok], atol=1e-3 * (1 + amp0[ok]))
-    assert np.allclose(bp[ok, 2], (bp[ok, 0] ** 2 - bp[ok, 1] ** 2) / gate[ok], atol=1e-4)
-    assert np.abs(bp[silent]).max() == 0.0
+def test_a_config_with_the_retired_beat_phase_or_silence_gate_loads_only_where_they_are_off():
+    base = VQPAEConfig().to_dict()
+    old = {**base, "beat_phase": False, "beat_phase_amp": 0.0, "silence_gate": False, "silence_floor": -1.45}
+    assert VQPAEConfig.from_dict(old) == VQPAEConfig()
+    for key in ("beat_phase", "silence_gate"):
+        with pytest.raises(ValueError, match=f"{key}=True.*did not ship"):
+            VQPAEConfig.from_dict({**old, key: True})
 
 
-def test_silence_gate_zeroes_every_channel_but_loudness_on_silent_frames(music):
-    """``silence_gate``: on a silent frame c_t is 0 except the loudness; on the music's frames
-    it is the ungated row; the stream agrees with the offline encoding."""
-    from core.audio.train import PRESETS
+def test_the_numpy_stream_equals_the_torch_module_on_the_shipped_weights():
+    """The live tick runs the VQ-PAE in NumPy (``core.audio.vqpae_stream``, for speed); on the
+    shipped checkpoint, over a demo track with a mute, it gives the torch module's rows (float64
+    inference on both) and, in float32, the rows the module gives in float32 up to rounding."""
+    import copy
+    from pathlib import Path
 
-    base = VQPAEConfig(**PRESETS["default"]["model"])
-    encs = []
-    for cfg in (base, VQPAEConfig(**{**PRESETS["default"]["model"], "silence_gate": True})):
-        torch.manual_seed(0)  # the gate has no weights: both get the same ones
-        encs.append(VQPAEEncoder(VQPAE(cfg)))
-    plain, gated = encs
-    audio = music.copy()
-    audio[3 * SR : 4 * SR] = 0.0  # a one-second mute
-    ref, off = plain.encode_offline(audio), gated.encode_offline(audio)
-    s = gated.stream()
-    rows = np.stack([s.step(audio[i * HOP : (i + 1) * HOP]) for i in range(len(off))])
-    assert np.abs(rows - off).max() <= 1e-5
-    e_col = base.vq_dim + 4 * base.pae_channels
-    silent = ref[:, e_col] <= base.silence_floor
-    assert silent[3 * 30 + 2 : 4 * 30].all() and not silent[: 3 * 30].any()
-    assert np.abs(np.delete(off[silent], e_col, axis=1)).max() == 0.0
-    assert np.abs(np.delete(ref[silent], e_col, axis=1)).max() > 0.1  # ungated, the mute looks like music
-    assert np.array_equal(off[~silent], ref[~silent]) and np.array_equal(off[:, e_col], ref[:, e_col])
+    from core.audio import load_audio
+    from core.audio.vqpae_stream import VQPAEStream
+
+    root = Path(__file__).resolve().parents[1]
+    ckpt, track = root / "assets" / "checkpoints" / "default", root / "assets" / "demo" / "house_drop.ogg"
+    if not (ckpt / CONFIG_NAME).exists() or not track.exists():
+        pytest.skip("the shipped checkpoint or demo track is absent")
+    model = load_checkpoint(ckpt)
+    audio = load_audio(track)[: 10 * SR].copy()
+    audio[6 * SR: 7 * SR] = 0.0  # a mute: the loudness channel and the fading periodic state
+    n = len(audio) // HOP
+    s = VQPAEStream(model)
+    rows = np.stack([s.step(audio[i * HOP: (i + 1) * HOP]) for i in range(n)])
+    ref = copy.deepcopy(model).double().encode_audio(audio)[:n]
+    v = model.cfg.vq_dim
+    assert np.abs(rows - ref).max() <= 1e-5
+    assert np.array_equal(rows[:, :v], ref[:, :v])  # the same RVQ codes on every frame
+    ref32 = model.encode_audio(audio)[:n]  # the float32 module: its atan2 phase rounds differently
+    assert np.abs(rows - ref32).max() <= 1e-3

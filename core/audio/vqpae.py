@@ -10,51 +10,43 @@
     beat anchor (training only, ``beat_weight``): channel 0's F and phase -> the annotated
     tempo and beat phase at the window's end.
 
-Per-frame output c_t (``dim = vq_dim + 4K (+ 1) (+ 4)``; default 32 + 4*8 = 64, the shipped 65):
+Per-frame output c_t (``dim = vq_dim + 4K (+ 1)``; the shipped 32 + 4*8 + 1 = 65):
 
     [0 : vq_dim]                 f_vq (sum of the RVQ codewords)
     [vq_dim + 4k + 0, + 1]       A_k cos(2 pi phi_k), A_k sin(2 pi phi_k)   (phase at frame t)
     [vq_dim + 4k + 2]            F_k in Hz / 4 (a 120 bpm pulse is 2 Hz -> 0.5)
     [vq_dim + 4k + 3]            B_k
     [vq_dim + 4K]                frame loudness, mean normalised log-mel (``with_energy``)
-    [.. + 0 : + 4]               g cos psi, g sin psi, g cos 2psi, g sin 2psi (``beat_phase``):
-                                 channel 0's phase at unit amplitude, g its gate (0 in silence)
-    ``silence_gate``: on a silent frame every channel but the loudness is 0.
 
 Time s inside the window is in seconds with s = 0 at frame t (the window's last frame), so
 phi is the phase *now*. Row t depends on audio up to (t+1)*HOP only: receptive field
 = n_fft samples + (1 + sum (k-1) d) + N - 1 frames (~4.2 s at the defaults).
 
-``VQPAEStream`` computes one row per tick from HOP new samples with cached conv inputs;
-``encode_offline`` runs the same modules over a whole sequence. Both infer in float64 and
-agree to <= 1e-5 (tested; in practice to the last float32 bit or one ulp) and pick the same
-codes (a flip would need an exact distance tie).
+This module is the torch model (training, and ``encode_mel`` over a whole sequence). Its
+NumPy twin for the live tick is ``core.audio.vqpae_stream``; checkpoint files and the
+``MusicEncoder`` the engine uses are in ``core.audio.vqpae_encoder``.
 """
 from __future__ import annotations
 
-import copy
-import json
 import math
 from dataclasses import asdict, dataclass, field, fields
-from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import librosa
-from scipy.special import erf as _erf
 import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
 from core.audio.io import HOP, SR
-
+from core.retired import drop_retired
 from core.timebase import FPS
-CONFIG_NAME = "music.json"
-WEIGHTS_NAME = "music.safetensors"
 
 
 @dataclass
 class VQPAEConfig:
+    """The defaults are the shipped encoder (``assets/checkpoints/default/music.json``)."""
+
     n_fft: int = 1024
     n_mels: int = 64
     hidden: int = 64
@@ -65,57 +57,42 @@ class VQPAEConfig:
     n_codebooks: int = 4
     codebook_size: int = 64
     pae_channels: int = 8  # K
-    pae_window: int = 64  # N frames (~2.1 s)
-    # Frequency F of a periodic channel: a power-weighted mean frequency (DeepPhase) over the
-    # window's spectrum. The defaults are that plain estimate over every non-DC bin; the shipped
-    # preset sharpens it into a sub-bin peak estimate inside the musical pulse band (Hann
-    # window, zero padding to pae_fft points, weights P^pae_sharpness over [pae_fmin, pae_fmax]
-    # Hz), which a linear probe can read tempo from; the plain mean is biased towards mid-band.
-    pae_fft: int = 0  # FFT length for F (0: the window length, no padding)
-    pae_fmin: float = 0.0  # Hz; 0: no lower limit (DC is always excluded)
-    pae_fmax: float = 0.0  # Hz; 0: up to Nyquist
-    pae_sharpness: float = 1.0  # exponent of the power weights (1: DeepPhase's mean frequency)
-    pae_hann: bool = False
-    pae_log_freq: bool = False  # feature log2(F / 2 Hz) instead of F / 4 (tempo is multiplicative)
+    pae_window: int = 128  # N frames (~4.3 s)
+    # Frequency F of a periodic channel: a power-weighted mean frequency over the window's
+    # spectrum. DeepPhase's plain estimate is pae_fft 0, pae_fmin/fmax 0, pae_sharpness 1, no
+    # Hann window; the shipped defaults sharpen it into a sub-bin peak estimate inside the
+    # musical pulse band (45-210 bpm: Hann window, zero padding to pae_fft points, weights
+    # P^pae_sharpness over [pae_fmin, pae_fmax] Hz), which a linear probe can read tempo from;
+    # the plain mean is biased towards mid-band.
+    pae_fft: int = 512  # FFT length for F (0: the window length, no padding)
+    pae_fmin: float = 0.75  # Hz; 0: no lower limit (DC is always excluded)
+    pae_fmax: float = 3.5  # Hz; 0: up to Nyquist
+    pae_sharpness: float = 4.0  # exponent of the power weights (1: DeepPhase's mean frequency)
+    pae_hann: bool = True
+    pae_log_freq: bool = True  # feature log2(F / 2 Hz) instead of F / 4 (tempo is multiplicative)
     # Append the front end's frame loudness (mean normalised log-mel of frame t) to c_t. The
     # learned branches look back 2-4 s (conv receptive field, PAE window), so on their own they
     # tell "the music just stopped" only seconds later; this one fixed number tells it at once.
-    with_energy: bool = False
-    # Append the beat-anchored channel 0's phase at unit amplitude: cos, sin of psi and 2 psi
-    # (psi = -2 pi phi_0, the beat phase now). In the [A cos, A sin] pair the phase is scaled by
-    # a loudness-dependent A; at unit amplitude it is a clean clock for the denoiser, the 2 psi
-    # pair its half-beat. Gated to zero where there is no beat to follow: times tanh(A_0 / amp)
-    # (a fading periodicity fades the clock; 0 = no amplitude gate) and times 0 on a silent frame
-    # (loudness at or below ``silence_floor``; digital silence is -1.5), which a mute shows
-    # at once where A_0 needs the PAE window (~4 s) to decay. An experiment, off in the shipped
-    # preset: at the full recipe it gave BAS 0.481 against 0.478 for a retrain without it
-    # (docs/experiments/data/bas_diagnosis.json).
-    beat_phase: bool = False
-    beat_phase_amp: float = 0.0
-    # Silence gate: on a frame whose loudness is at or below ``silence_floor`` every channel of
-    # c_t but the loudness itself is set to 0. The RVQ code needs ~1.5 s of silence to change and
-    # the PAE window (~4 s) keeps ~85 % of its periodic state after 2 s, so after a mute c_t
-    # goes on looking like music for seconds; gated, every silent frame is one fixed row that
-    # the denoiser can tie to standing still. Per-frame, so causal. An experiment, off in the
-    # preset: learned by the rollout fine-tune it made the stop after a mute slower (within 1 s
-    # in 1 of 12 trials against 6 of 12; docs/experiments/data/mute_stop_experiments.json).
-    silence_gate: bool = False
-    silence_floor: float = -1.45  # loudness of a silent frame, for beat_phase and silence_gate
+    with_energy: bool = True
     # Beat anchoring (training only; inference is unchanged): weight of an auxiliary loss that
     # ties periodic channel 0 to the annotated beat at the window's end, its F to the tempo
     # (squared log2 ratio) and its phase to the beat phase (1 - cos). The plain autoencoder
     # leaves each channel free to lock onto the beat, half of it or the bar (octave errors in
     # about a third of the frames); the anchor makes one channel the beat. 0 = autoencoder only;
     # windows without annotations (silence, imported clips without beats) are left out.
-    beat_weight: float = 0.0
+    beat_weight: float = 1.0
     decoder_hidden: int = 64
     commitment: float = 0.25
     ema_decay: float = 0.95
     dead_usage: float = 0.05  # EMA cluster size below this -> code re-initialised
 
+    # experiments that did not ship (``core.retired``): the beat-phase channel and the silence gate
+    RETIRED: ClassVar[dict[str, Any]] = {"beat_phase": False, "beat_phase_amp": None, "silence_gate": False,
+                                         "silence_floor": None}
+
     @property
     def dim(self) -> int:
-        return self.vq_dim + 4 * self.pae_channels + int(self.with_energy) + 4 * int(self.beat_phase)
+        return self.vq_dim + 4 * self.pae_channels + int(self.with_energy)
 
     @property
     def conv_receptive_frames(self) -> int:
@@ -133,6 +110,7 @@ class VQPAEConfig:
     @classmethod
     def from_dict(cls, d: dict) -> "VQPAEConfig":
         known = {f.name for f in fields(cls)}
+        d = drop_retired(cls, d)
         unknown = set(d) - known
         if unknown:
             raise ValueError(f"VQ-PAE config has unknown keys {sorted(unknown)}")
@@ -299,26 +277,6 @@ def _taper(cfg: VQPAEConfig) -> np.ndarray:
     return np.hanning(cfg.pae_window) if cfg.pae_hann else np.ones(cfg.pae_window)
 
 
-def beat_phase_features(amp0, phi0, energy, cfg: VQPAEConfig, xp=np):
-    """``beat_phase`` channels (..., 4) from channel 0's A, phi (cycles) and the frame loudness.
-
-    ``xp`` is ``numpy`` (the stream) or ``torch`` (``encode_mel``): one formula for both paths."""
-    psi = -2.0 * math.pi * phi0
-    gate = xp.tanh(amp0 / cfg.beat_phase_amp) if cfg.beat_phase_amp > 0 else xp.ones_like(amp0)
-    gate = gate * (energy > cfg.silence_floor)
-    return xp.stack([gate * xp.cos(psi), gate * xp.sin(psi), gate * xp.cos(2.0 * psi), gate * xp.sin(2.0 * psi)], -1)
-
-
-def silence_gated(rows, energy, cfg: VQPAEConfig, xp=np):
-    """``silence_gate``: rows (..., dim) with every channel but the loudness zeroed where the
-    frame loudness ``energy`` (...,) is at or below ``cfg.silence_floor``. Same ``xp`` rule as
-    ``beat_phase_features``."""
-    mask = xp.ones_like(rows) * (xp.asarray(energy) > cfg.silence_floor)[..., None]
-    if cfg.with_energy:  # the loudness channel itself always passes
-        mask[..., cfg.vq_dim + 4 * cfg.pae_channels] = 1.0
-    return rows * mask
-
-
 class PeriodicHead(nn.Module):
     """FFT parameters (A, F, B) and FC phase over a causal window of the K periodic channels."""
 
@@ -459,24 +417,17 @@ class VQPAE(nn.Module):
         z = self.pae.proj(f[None])[0]  # (K, T)
         # Before the stream start the window holds zeros, exactly as the stream's ring does.
         zp = F.pad(z, (cfg.pae_window - 1, 0))
-        out, beat = [], []
+        out = []
         energy = mel.mean(0).to(fvq.dtype)
         for t0 in range(0, T, chunk):  # chunks bound the (T, K, N) window tensor
             t1 = min(T, t0 + chunk)
             win = zp[:, t0 : t1 + cfg.pae_window - 1].unfold(-1, cfg.pae_window, 1).transpose(0, 1)
             amp, freq, off, phi = self.pae.params(win)
             out.append(self.pae.features(amp, freq, off, phi))
-            if cfg.beat_phase:
-                beat.append(beat_phase_features(amp[:, 0], phi[:, 0], energy[t0:t1], cfg, xp=torch))
         parts = [fvq, torch.cat(out, 0)]
         if cfg.with_energy:
             parts.append(energy[:, None])
-        if cfg.beat_phase:
-            parts.append(torch.cat(beat, 0))
-        rows = torch.cat(parts, dim=-1)
-        if cfg.silence_gate:
-            rows = silence_gated(rows, energy, cfg, xp=torch)
-        return rows
+        return torch.cat(parts, dim=-1)
 
     @torch.no_grad()
     def encode_audio(self, audio: np.ndarray) -> np.ndarray:
@@ -488,246 +439,3 @@ class VQPAE(nn.Module):
         dev = p0.device
         mel = self.mel(x.to(dev))[0]
         return self.encode_mel(mel).cpu().numpy().astype(np.float32)
-
-
-class VQPAEStream:
-    """Per-tick VQ-PAE: ``step(HOP new samples) -> (dim,)``; conv inputs cached per layer.
-
-    Each dilated conv keeps the last (k-1)*d+1 inputs it needs, so a tick costs one mel
-    frame plus one output column per layer, not a recomputation of the receptive field.
-    The tick runs in NumPy on float64 copies of the weights: at these sizes (vectors of
-    64) PyTorch's per-op dispatch (~5-10 us x ~60 ops) costs more than the arithmetic,
-    and NumPy's ~1 us per op keeps a tick well under the 2 ms budget. Inference is
-    float64 on both paths (``VQPAEEncoder`` keeps a float64 copy for ``encode_offline``)
-    because the phase is an atan2 of two small numbers early in a stream: in float32 the
-    two paths' rounding differs by up to ~1e-4 there; in float64 rows agree to ~1e-12 and
-    then round to the same float32 (tested <= 1e-5, typically exact).
-    """
-
-    def __init__(self, model: VQPAE) -> None:
-        self.model = model.eval()
-        self.cfg = cfg = model.cfg
-        self.dim = cfg.dim
-        self.window_samples = cfg.n_fft + (cfg.receptive_frames - 1) * HOP
-
-        def npy(t: torch.Tensor) -> np.ndarray:
-            return t.detach().cpu().numpy().astype(np.float64).copy()
-
-        enc = model.encoder
-        self._win = npy(model.mel.window)
-        self._fb = npy(model.mel.fb)
-        self._w_in, self._b_in = npy(enc.inp.weight[:, :, 0]), npy(enc.inp.bias)
-        # A one-column dilated conv is a matmul with the taps' inputs stacked: W as (out, k*in).
-        self._convs = [(npy(c.weight.permute(0, 2, 1).reshape(c.out_channels, -1)), npy(c.bias), d)
-                       for c, d in zip(enc.convs, cfg.dilations)]
-        self._w_out, self._b_out = npy(enc.out.weight[:, :, 0]), npy(enc.out.bias)
-        self._ffn = [(npy(model.ffn_vq[0].weight), npy(model.ffn_vq[0].bias)),
-                     (npy(model.ffn_vq[2].weight), npy(model.ffn_vq[2].bias))]
-        self._codes = npy(model.rvq.embed)
-        self._code_sq = (self._codes ** 2).sum(-1)
-        self._w_z, self._b_z = npy(model.pae.proj.weight[:, :, 0]), npy(model.pae.proj.bias)
-        self._phase_w, self._phase_b = npy(model.pae.phase_w), npy(model.pae.phase_b)
-        self._freqs, band = _freq_grid(cfg)
-        # F's spectrum is needed on the band's bins only: a DFT restricted to them, with the
-        # taper folded in, is one (K, N) @ (N, 2 nb) product instead of a zero-padded rFFT.
-        n_fft = cfg.pae_fft or cfg.pae_window
-        j = np.arange(1, n_fft // 2 + 1)[band]
-        ang = 2.0 * math.pi * np.outer(np.arange(cfg.pae_window), j) / n_fft
-        self._band_dft = np.concatenate([np.cos(ang), np.sin(ang)], 1) * _taper(cfg)[:, None]
-        self._band_dft_sum = self._band_dft.sum(0)
-        self._nyq_sign = (-1.0) ** np.arange(cfg.pae_window)  # DFT bin N/2 of the window
-        self._row = np.empty(cfg.dim, dtype=np.float64)
-        self.reset()
-
-    def reset(self) -> None:
-        cfg = self.cfg
-        self._audio = np.zeros(cfg.n_fft, dtype=np.float64)
-        self._caches = [np.zeros(((cfg.kernel - 1) * d + 1, cfg.hidden)) for d in cfg.dilations]
-        self._zwin = np.zeros((cfg.pae_channels, cfg.pae_window))
-        self.frame = -1
-        self._readout: dict[str, Any] = {"bpm": 0.0, "phase": 0.0, "energy": 0.0, "codes": []}
-
-    def step(self, new_samples: np.ndarray) -> np.ndarray:
-        """Advance one frame with its HOP new samples; returns row t as float32 (dim,)."""
-        x = np.asarray(new_samples, dtype=np.float32).ravel()
-        if x.size != HOP:
-            raise ValueError(f"step needs exactly HOP={HOP} new samples, got {x.size}")
-        self.frame += 1
-        cfg = self.cfg
-        a = self._audio
-        a[:-HOP] = a[HOP:]
-        a[-HOP:] = x
-        spec = np.fft.rfft(a * self._win)
-        power = spec.real ** 2 + spec.imag ** 2
-        mel = (np.log10(self._fb @ power + 1e-5) + 2.0) / 2.0
-        h = self._w_in @ mel + self._b_in
-        for cache, (w, b, d) in zip(self._caches, self._convs):
-            cache[:-1] = cache[1:]
-            cache[-1] = h
-            h = h + _gelu(w @ cache[::d].ravel() + b)
-        f = self._w_out @ h + self._b_out
-        (w1, b1), (w2, b2) = self._ffn
-        r = w2 @ _gelu(w1 @ f + b1) + b2
-        total = np.zeros_like(r)
-        idx = []
-        for e, e2 in zip(self._codes, self._code_sq):
-            i = int(np.argmin(e2 - 2.0 * (e @ r)))  # ||r||^2 is common to all codes
-            total = total + e[i]
-            r = r - e[i]
-            idx.append(i)
-        z = self._w_z @ f + self._b_z
-        zw = self._zwin
-        zw[:, :-1] = zw[:, 1:]
-        zw[:, -1] = z
-        N = cfg.pae_window
-        # A and B from Parseval instead of an rFFT: sum over bins 1..N/2 of |Z_j|^2 is
-        # (N sum z^2 - Z_0^2 + Z_{N/2}^2) / 2 for a real window of even length N.
-        s0 = zw.sum(-1)
-        tot = 0.5 * (N * (zw * zw).sum(-1) - s0 * s0 + (zw @ self._nyq_sign) ** 2)
-        amp = 2.0 * np.sqrt(np.maximum(tot, 0.0) + 1e-8) / N
-        off = s0 / N
-        freq = self._frequency(zw, off)
-        sxy = np.matmul(zw[:, None, :], self._phase_w)[:, 0] + self._phase_b
-        phi = np.arctan2(sxy[:, 1], sxy[:, 0]) / (2.0 * math.pi)
-        ang = -2.0 * math.pi * phi
-        fq = np.log2(np.maximum(freq, 1e-3) / 2.0) if cfg.pae_log_freq else freq / 4.0
-        row, v, K = self._row, cfg.vq_dim, cfg.pae_channels
-        row[:v] = total
-        pae = row[v: v + 4 * K]
-        pae[0::4], pae[1::4], pae[2::4], pae[3::4] = amp * np.cos(ang), amp * np.sin(ang), fq, off
-        energy = float(mel.sum()) / mel.size
-        if cfg.with_energy:
-            row[v + 4 * K] = energy
-        if cfg.beat_phase:
-            row[v + 4 * K + int(cfg.with_energy):] = beat_phase_features(amp[0], phi[0], energy, cfg)
-        if cfg.silence_gate:
-            row[:] = silence_gated(row, energy, cfg)
-        k = 0 if cfg.beat_weight > 0 else int(np.argmax(amp))
-        # Readout: the beat-anchored channel (else the strongest) -- its F as the tempo, its phase
-        # as the beat.
-        self._readout = {"bpm": float(freq[k]) * 60.0, "phase": float((-phi[k]) % 1.0),
-                         "energy": energy, "codes": idx}
-        return row.astype(np.float32)
-
-    def _frequency(self, zw: np.ndarray, mean: np.ndarray) -> np.ndarray:
-        """``PeriodicHead.frequency`` in numpy: the same band power P, then softmax(gamma log P).
-        ``mean``: each channel's window mean (removed first with the Hann taper, as there)."""
-        cfg = self.cfg
-        cs = zw @ self._band_dft
-        if cfg.pae_hann:  # (z - m) @ D = z @ D - m * colsum(D)
-            cs -= mean[:, None] * self._band_dft_sum
-        nb = len(self._freqs)
-        p = cs[:, :nb] ** 2 + cs[:, nb:] ** 2
-        a = cfg.pae_sharpness * np.log(p + 1e-12)
-        w = np.exp(a - a.max(-1, keepdims=True))
-        return (w @ self._freqs) / w.sum(-1)
-
-    def push(self, samples: np.ndarray) -> np.ndarray:
-        samples = np.asarray(samples, dtype=np.float32).ravel()
-        if len(samples) % HOP:
-            raise ValueError(f"push needs a multiple of HOP={HOP} samples, got {len(samples)}")
-        rows = [self.step(samples[i : i + HOP]) for i in range(0, len(samples), HOP)]
-        return np.stack(rows) if rows else np.zeros((0, self.dim), np.float32)
-
-    def readout(self) -> dict:
-        """Latest bpm / beat phase (the beat-anchored, else the strongest periodic channel), mean
-        log-mel energy, codes."""
-        return dict(self._readout)
-
-
-def _gelu(x: np.ndarray) -> np.ndarray:
-    # Exact (erf) GELU, as torch.nn.functional.gelu's default.
-    return x * 0.5 * (1.0 + _erf(x * (1.0 / math.sqrt(2.0))))
-
-
-# ---------------------------------------------------------------------------------------
-# Checkpoints
-# ---------------------------------------------------------------------------------------
-def save_checkpoint(model: VQPAE, out_dir: str | Path, extra: dict | None = None) -> Path:
-    """Write ``music.safetensors`` (weights + codebooks) and ``music.json`` (config, extra)."""
-    from safetensors.torch import save_file
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
-    save_file(state, str(out / WEIGHTS_NAME))
-    meta = {"kind": "vqpae", "version": 1, "sr": SR, "hop": HOP, "dim": model.cfg.dim,
-            "config": model.cfg.to_dict(), **(extra or {})}
-    (out / CONFIG_NAME).write_text(json.dumps(meta, indent=2, default=float))
-    return out
-
-
-def load_checkpoint(ckpt_dir: str | Path, device: str = "cpu") -> VQPAE:
-    """Load a VQ-PAE; raises ValueError naming every missing/unexpected/mis-shaped tensor."""
-    from safetensors.torch import load_file
-
-    d = Path(ckpt_dir)
-    cfg_path, w_path = d / CONFIG_NAME, d / WEIGHTS_NAME
-    for p in (cfg_path, w_path):
-        if not p.exists():
-            raise FileNotFoundError(f"{p}: missing (a VQ-PAE checkpoint is {CONFIG_NAME} + {WEIGHTS_NAME})")
-    try:
-        meta = json.loads(cfg_path.read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{cfg_path}: not valid JSON ({e})") from e
-    if meta.get("kind") != "vqpae" or "config" not in meta:
-        raise ValueError(f"{cfg_path}: not a VQ-PAE config (kind={meta.get('kind')!r})")
-    if meta.get("sr", SR) != SR or meta.get("hop", HOP) != HOP:
-        raise ValueError(f"{cfg_path}: trained for sr={meta.get('sr')} hop={meta.get('hop')}, need {SR}/{HOP}")
-    cfg = VQPAEConfig.from_dict(meta["config"])
-    model = VQPAE(cfg)
-    try:
-        state = load_file(str(w_path))
-    except Exception as e:
-        raise ValueError(f"{w_path}: unreadable safetensors ({e})") from e
-    expect = model.state_dict()
-    problems = [f"missing {k}" for k in expect if k not in state]
-    problems += [f"unexpected {k}" for k in state if k not in expect]
-    problems += [f"{k}: checkpoint {tuple(state[k].shape)} vs config {tuple(v.shape)}"
-                 for k, v in expect.items() if k in state and state[k].shape != v.shape]
-    if problems:
-        raise ValueError(f"{d}: weights do not match {CONFIG_NAME}: " + "; ".join(problems[:8])
-                         + (f" (+{len(problems) - 8} more)" if len(problems) > 8 else ""))
-    model.load_state_dict(state)
-    return model.to(device).eval()
-
-
-class VQPAEEncoder:
-    """``MusicEncoder`` around a VQ-PAE model (trained, or random with a fixed seed)."""
-
-    name = "vqpae"
-    fps = FPS
-
-    def __init__(self, model: VQPAE | None = None, seed: int = 0, checkpoint_dir: str | Path | None = None) -> None:
-        if model is None:
-            if checkpoint_dir is not None:
-                model = load_checkpoint(checkpoint_dir)
-            else:
-                torch.manual_seed(seed)
-                model = VQPAE(VQPAEConfig())
-        self.model = model.cpu().eval()
-        # float64 twin for inference (see VQPAEStream); training never touches it.
-        self._model64 = copy.deepcopy(self.model).double().eval()
-        self.dim = self.model.cfg.dim
-        self.checkpoint_dir = None if checkpoint_dir is None else str(checkpoint_dir)
-
-    def encode_offline(self, audio: np.ndarray) -> np.ndarray:
-        return self._model64.encode_audio(audio)
-
-    def stream(self) -> VQPAEStream:
-        return VQPAEStream(self.model)
-
-    def tempo_readout(self, rows: np.ndarray) -> np.ndarray:
-        """bpm per row from the beat-anchored periodic channel 0 (``beat_weight`` > 0), else the
-        strongest one: what the stream's readout shows."""
-        cfg = self.model.cfg
-        pae = np.asarray(rows, dtype=np.float64)[:, cfg.vq_dim: cfg.vq_dim + 4 * cfg.pae_channels]
-        pae = pae.reshape(len(rows), cfg.pae_channels, 4)
-        amp = np.hypot(pae[..., 0], pae[..., 1])
-        k = np.zeros(len(rows), dtype=np.int64) if cfg.beat_weight > 0 else amp.argmax(1)
-        fq = pae[np.arange(len(rows)), k, 2]
-        hz = 2.0 * 2.0 ** fq if cfg.pae_log_freq else 4.0 * fq
-        return hz * 60.0
-
-    def config(self) -> dict:
-        return {"kind": "vqpae", "checkpoint": self.checkpoint_dir, **self.model.cfg.to_dict(), "dim": self.dim}
