@@ -27,6 +27,16 @@ def register(subparsers) -> None:
         i.add_argument("--json", action="store_true")
         i.set_defaults(func=_importer(fn))
 
+    # --- G1 Moves: real human dance, already on the G1 (robot/human.py) -------------------
+    g = sub.add_parser("import-g1moves", help="import G1 Moves (real human dance on the G1, CC BY 4.0): the 50 Hz "
+                                               "robot reference and the SMPL body, from a folder you give")
+    g.add_argument("--src", required=True, help="the G1 Moves folder (its CSVs anywhere below it)")
+    g.add_argument("--out", required=True, help="corpus folder to write (index.json, motion/, robot/)")
+    g.add_argument("--height", type=float, default=None, help="body height in metres (default: the neutral body)")
+    g.add_argument("--max-clips", type=int, default=None, help="import only the first N files (sorted by name)")
+    g.add_argument("--json", action="store_true")
+    g.set_defaults(func=_import_g1moves)
+
     r = sub.add_parser("report", help="quality checks of a corpus (beats, BAS, stillness, feet)")
     r.add_argument("--data", required=True)
     r.add_argument("--max-clips", type=int, default=None)
@@ -70,6 +80,14 @@ def _importer(fn_name: str):
         return 0
 
     return run
+
+
+def _import_g1moves(args: argparse.Namespace) -> int:
+    from robot.human import import_g1moves
+
+    rep = import_g1moves(args.src, args.out, height=args.height, max_clips=args.max_clips)
+    emit(rep, args.json)
+    return 0 if rep["clips"] > 0 else 1
 
 
 def _report(args: argparse.Namespace) -> int:

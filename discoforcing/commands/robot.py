@@ -7,6 +7,8 @@ import argparse
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("robot", help="retarget a motion .npz to the Unitree G1 (mink) and simulate it (MuJoCo)")
     p.add_argument("--motion", help="input motion .npz (DESIGN.md schema, 30 fps)")
+    p.add_argument("--reference", help="instead of --motion: a 50 Hz G1 reference .npz (qpos (N,36); e.g. "
+                                        "'data import-g1moves' robot/<clip>.npz), played with no retargeting")
     p.add_argument("--out", help="output .npz: qpos (N,36) at 50 Hz, joint_names, fps, reference")
     p.add_argument("--mode", choices=("kinematic", "physics"), default="physics")
     p.add_argument("--policy", choices=("id", "pd", "pd_gravity"), default="id",
@@ -44,14 +46,20 @@ def handler(args: argparse.Namespace) -> int:
         emit(rep if args.report_json else {"styles": len(rep["styles"]), "clips": rep["clips"], "out": rep["out"]},
              args.report_json or args.json)
         return 0
-    if not args.motion or not args.out:
-        raise ValueError("discoforcing robot: --motion and --out are required (or use 'discoforcing robot report')")
-    motion = load_motion(args.motion)
-    result = run_robot(motion, args.mode, harness=not args.no_harness, policy=POLICIES[args.policy]())
+    if bool(args.motion) == bool(args.reference) or not args.out:
+        raise ValueError("discoforcing robot: give --out and one of --motion or --reference "
+                         "(or use 'discoforcing robot report')")
+    if args.reference:
+        from robot.human import play_reference
+
+        result = play_reference(args.reference, args.mode, harness=not args.no_harness, policy=POLICIES[args.policy]())
+    else:
+        motion = load_motion(args.motion)
+        result = run_robot(motion, args.mode, harness=not args.no_harness, policy=POLICIES[args.policy]())
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"motion": str(args.motion), "mode": args.mode, "policy": args.policy, "harness": not args.no_harness,
-            "metrics": result.metrics}
+    meta = {"motion": str(args.motion or args.reference), "mode": args.mode, "policy": args.policy,
+            "harness": not args.no_harness, "metrics": result.metrics}
     with open(out, "wb") as fh:
         np.savez(fh, qpos=result.qpos.astype(np.float32), reference=result.reference.astype(np.float32),
                  joint_names=np.asarray(result.joint_names), fps=np.asarray(result.fps),
