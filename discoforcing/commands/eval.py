@@ -15,6 +15,10 @@
   vs the ground truth (``core.eval.energy.energy_profile``): where a stream's energy goes; with the emitted
   latents' spread (share of the clip's own) and roughness per block.
 
+- ``eval human --ref REAL [--set NAME=DIR[:SPLIT] ...] [--window-s 10] [--splits 20] [--doc docs/report/human_dance.md]
+  [--json]``: distance to human dance (``core.eval.human``): FID_k / FID_g / Div of each set against the real dance
+  imported by ``data import-g1moves`` (its ``train`` half), with the held-out half as the split-half floor.
+
 Parser layout: an optional first positional ``action`` in {run, protocol, report}, default ``run``, so
 ``discoforcing eval --pred A --gt B`` and ``discoforcing eval run --pred A --gt B`` are the same.
 """
@@ -22,7 +26,7 @@ from __future__ import annotations
 
 import argparse
 
-ACTIONS = ("run", "protocol", "report", "energy")
+ACTIONS = ("run", "protocol", "report", "energy", "human")
 
 
 def register(subparsers) -> None:
@@ -73,6 +77,13 @@ def register(subparsers) -> None:
     g.add_argument("--seconds", type=float, default=40.0, help="[energy] seconds of each clip to stream (default 40)")
     g.add_argument("--offset", type=float, default=0.0, help="[energy] start this many seconds into each clip")
     g.add_argument("--seeds", type=int, default=2, help="[energy] streams per clip and mode (seeds seed..seed+N-1)")
+    h = p.add_argument_group("human (distance to human dance)")
+    h.add_argument("--ref", help="[human] the imported real dance (a 'data import-g1moves' folder)")
+    h.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=DIR[:SPLIT]",
+                   help="[human] a set to measure: a corpus folder (optionally one split) or a folder of clips (repeatable)")
+    h.add_argument("--window-s", type=float, default=10.0, help="[human] window length in seconds (default 10)")
+    h.add_argument("--splits", type=int, default=20, help="[human] random halvings of the real takes (default 20)")
+    h.add_argument("--doc", default=None, help="[human] write the page (and its .json beside it) here")
     p.set_defaults(func=handler)
 
 
@@ -156,6 +167,9 @@ def handler(args: argparse.Namespace) -> int:
                             for r in res["ablations"]["rows"]}}
         emit(summary, args.json)
         return 0
+    if args.action == "human":
+        _need(args, ("ref",), "human")
+        return _human(args)
     if args.action == "energy":
         _need(args, ("data",), "energy")
         import torch
@@ -202,4 +216,38 @@ def handler(args: argparse.Namespace) -> int:
     result = evaluate_dirs(args.pred, args.gt, music_dir=args.music, protocol=args.protocol or "bailando",
                            flat_columns=args.flat_columns)
     emit(result, args.json)
+    return 0
+
+
+def _human(args: argparse.Namespace) -> int:
+    import shlex
+    import subprocess
+    from pathlib import Path
+
+    from core.eval.human import human_distance, write
+    from discoforcing.commands._util import emit
+
+    sets = {}
+    for item in args.sets:
+        name, sep, rest = item.partition("=")
+        if not sep or not name or not rest:
+            raise ValueError(f"--set expects NAME=DIR or NAME=DIR:SPLIT, got {item!r}")
+        folder, split = rest, None
+        if ":" in rest and not Path(rest).exists():
+            folder, _, split = rest.rpartition(":")
+        sets[name] = (folder, split or None)
+    res = human_distance(args.ref, sets, window_s=args.window_s, n_splits=args.splits, seed=args.seed)
+    if args.doc:
+        cmd = ["discoforcing", "eval", "human", "--ref", str(args.ref)]
+        for item in args.sets:
+            cmd += ["--set", item]
+        cmd += ["--window-s", f"{args.window_s:g}", "--splits", str(args.splits), "--doc", str(args.doc)]
+        try:
+            commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                    check=True).stdout.strip()
+        except (OSError, subprocess.CalledProcessError):
+            commit = ""
+        write(res, args.doc, shlex.join(cmd), commit)
+        res["doc"] = str(args.doc)
+    emit(res, args.json)
     return 0
