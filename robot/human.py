@@ -644,3 +644,124 @@ def physics_markdown(report: dict[str, Any]) -> str:
     for f in report["per_clip"]["human"]:
         lines.append(_row(f"{f['id']} ({f.get('split')})", f, 1))
     return "\n".join(lines)
+
+
+class ReferencePlayer:
+    """A 50 Hz reference on the live simulated G1, following a 30 fps playhead (the studio's
+    motion playback of an imported clip): ``push_index(i)`` asks for music frame ``i``; a
+    background thread steps the simulator through every reference sample up to that time
+    (``set_mode`` kinematic / physics / off; a jump back re-seats the robot). The same
+    consumer methods as ``robot.run.LiveRobot`` (``latest_body_poses``, ``latest_qpos``,
+    ``metrics``, ``last_error``, ``sim``)."""
+
+    def __init__(self, reference: str | Path | np.ndarray, mode: str = "kinematic", *, harness: bool = True,
+                 policy=None, fps_in: int = BODY_FPS):
+        import threading
+
+        from robot.sim import MODES, G1Sim
+
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        self.reference = reference if isinstance(reference, np.ndarray) else load_reference(reference)[0]
+        self.fps_in = int(fps_in)
+        self._mode = mode
+        self.sim = G1Sim("kinematic" if mode == "off" else mode, policy=policy, harness=harness)
+        self._lock = threading.Lock()
+        self._want = threading.Condition(self._lock)
+        self._target = -1
+        self._next = 0
+        self._stop = False
+        self._poses = None
+        self._qpos = None
+        self.last_error: str | None = None
+        self.samples_done = 0
+        self._thread = threading.Thread(target=self._run, name="ReferencePlayer", daemon=True)
+
+    def start(self) -> "ReferencePlayer":
+        self._thread.start()
+        return self
+
+    def stop(self, timeout: float = 2.0) -> None:
+        with self._want:
+            self._stop = True
+            self._want.notify_all()
+        self._thread.join(timeout)
+
+    @property
+    def mode(self) -> str:
+        return self._mode
+
+    def set_mode(self, mode: str) -> None:
+        from robot.sim import MODES
+
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        with self._want:
+            if mode != "off" and mode != self._mode:
+                self.sim.set_mode(mode)
+                self.sim.reseat()
+            self._mode = mode
+
+    def sample_for(self, index: int) -> int:
+        """The reference sample at music frame ``index`` (clamped to the clip)."""
+        return int(min(len(self.reference) - 1, max(0, index * REF_FPS // self.fps_in)))
+
+    def push_index(self, index: int) -> None:
+        with self._want:
+            self._target = self.sample_for(index)
+            self._want.notify_all()
+
+    def wait_idle(self, timeout: float = 5.0) -> bool:
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            with self._lock:
+                if self._next > self._target:
+                    return True
+            time.sleep(0.002)
+        return False
+
+    def _run(self) -> None:
+        from robot.visual import body_poses_yup
+
+        while True:
+            with self._want:
+                while not self._stop and (self._next > self._target or self._mode == "off"):
+                    self._want.wait(0.05)
+                if self._stop:
+                    return
+                if self._target < self._next - 1:  # the playhead jumped back: start over there
+                    self._next = self._target
+                    self.sim.reseat()
+                k = self._next
+            try:
+                self.sim.step(self.reference[k])
+                poses = body_poses_yup(self.sim.data)
+                with self._lock:
+                    self._qpos = self.sim.data.qpos.copy()
+                    self._poses = poses
+                    self._next = k + 1
+                    self.samples_done += 1
+            except Exception as e:  # noqa: BLE001 - keep playing
+                self.last_error = f"{type(e).__name__}: {e}"
+                with self._lock:
+                    self._next = k + 1
+
+    def latest_body_poses(self):
+        with self._lock:
+            return None if self._poses is None else (self._poses[0].copy(), self._poses[1].copy())
+
+    def latest_qpos(self):
+        with self._lock:
+            return None if self._qpos is None else self._qpos.copy()
+
+    def metrics(self) -> dict[str, Any]:
+        return {"mode": self._mode, "sim_rtf": self.sim.rtf, "samples_done": self.samples_done,
+                "reference_samples": len(self.reference), "last_error": self.last_error, **self.sim.metrics.summary()}
+
+
+def reference_beside(motion_path: str | Path) -> Path | None:
+    """The robot reference that ``import_g1moves`` wrote beside an imported body clip
+    (``<corpus>/robot/<id>.npz`` for ``<corpus>/motion/<id>.npz``), or None."""
+    p = Path(motion_path)
+    cand = p.parent.parent / "robot" / p.name
+    return cand if p.parent.name == "motion" and cand.is_file() else None

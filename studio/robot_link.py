@@ -16,12 +16,28 @@ MODES = ("off", "kinematic", "physics")
 
 
 class RobotLink:
-    def __init__(self, mode: str = "kinematic") -> None:
+    """``reference``: a 50 Hz G1 reference file (an imported real dance, ``robot/<id>.npz`` of
+    ``data import-g1moves``; ``reference_for(motion_path)`` finds it beside the body clip). The
+    G1 then plays it directly (``robot.human.ReferencePlayer``, no retargeting), following the
+    frames' music index, instead of retargeting the avatar."""
+
+    def __init__(self, mode: str = "kinematic", reference: Any = None) -> None:
         self.mode = mode
         self.robot: Any = None
         self.note = ""
         self.error: str | None = None
         self._acc: tuple[float, float, float, float] | None = None
+        self.reference = reference
+        if reference is not None:
+            try:
+                from robot.human import ReferencePlayer
+
+                self.robot = ReferencePlayer(reference, mode=mode).start()
+                self.note = "The G1 plays the clip's own 50 Hz reference (no retargeting)."
+            except Exception as e:
+                self.robot = None
+                self.note = f"The robot reference could not be played ({type(e).__name__}: {e}); the G1 stands in its rest pose."
+            return
         try:
             from robot.run import LiveRobot
         except ImportError as e:
@@ -46,6 +62,9 @@ class RobotLink:
         if self.robot is None or self.mode == "off":
             return
         try:
+            if self.reference is not None:
+                self.robot.push_index(int(frame.index))
+                return
             self.robot.push_frame(frame.joints, frame.rotations, frame.root, frame.offsets)
         except Exception as e:
             self.error = f"robot: {type(e).__name__}: {e}"
@@ -98,3 +117,14 @@ def robot_trajectory(motion: Any, mode: str) -> dict[str, Any]:
 
     res = run_robot(motion, mode="physics" if mode == "physics" else "kinematic")
     return {"qpos": res.qpos, "joint_names": list(res.joint_names), "fps": int(res.fps)}
+
+
+def reference_for(motion_path: Any) -> Any:
+    """The G1 reference imported beside a body clip (``robot.human.reference_beside``), or None."""
+    if motion_path is None:
+        return None
+    try:
+        from robot.human import reference_beside
+    except ImportError:
+        return None
+    return reference_beside(motion_path)

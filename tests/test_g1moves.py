@@ -250,3 +250,28 @@ def test_real_captures_import(tmp_path):
     rep = import_g1moves(src, tmp_path / "real", max_clips=2)
     assert rep["failed"] == [] and rep["clips"] == 2
     assert rep["fit_error"]["mean_cm"] < 3.0
+
+
+def test_studio_link_plays_the_reference_directly(corpus):
+    from types import SimpleNamespace
+
+    from studio.robot_link import RobotLink, reference_for
+
+    out, _ = corpus
+    ref = reference_for(out / "motion" / "J_A.npz")
+    assert ref == out / "robot" / "J_A.npz"
+    assert reference_for(out / "index.json") is None
+    link = RobotLink("kinematic", reference=ref)
+    try:
+        assert link.available
+        link.push(SimpleNamespace(index=60))  # 2 s at 30 fps = sample 100 at 50 Hz
+        assert link.robot.wait_idle(10.0)
+        q, _ = load_reference(ref)
+        np.testing.assert_allclose(link.robot.latest_qpos(), q[100], atol=1e-6)
+        link.set_mode("physics")
+        link.push(SimpleNamespace(index=90))
+        assert link.robot.wait_idle(10.0)
+        assert link.metrics()["samples_done"] == 151  # samples 0..150, the last 50 in physics
+        assert link.last_error() is None
+    finally:
+        link.close()
