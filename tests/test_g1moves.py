@@ -275,3 +275,16 @@ def test_studio_link_plays_the_reference_directly(corpus):
         assert link.last_error() is None
     finally:
         link.close()
+
+
+def test_physics_report_every_clip_is_a_row(corpus, tmp_path, capsys):
+    from discoforcing.cli import main
+
+    out, _ = corpus
+    assert main(["robot", "human", "--data", str(out), "--out", str(tmp_path), "--max-clips", "2"]) == 0
+    rep = json.loads((tmp_path / "human_dance.json").read_text())
+    assert [f["id"] for f in rep["per_clip"]["human"]] == ["B_C", "J_A"]
+    s = rep["summary"]["human"]
+    assert s["clips"] == 2 and s["failed_clips"] == [] and s["falls"] == 0
+    table = (tmp_path / "human_dance_table.md").read_text()
+    assert "| B_C (train) |" in table and "harness weight share" in table

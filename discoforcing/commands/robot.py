@@ -16,7 +16,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-harness", action="store_true", help="physics without the pelvis harness (the G1 falls)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.set_defaults(func=handler, robot_command=None)
-    sub = p.add_subparsers(dest="robot_command", metavar="{report}")
+    sub = p.add_subparsers(dest="robot_command", metavar="{report,human}")
     r = sub.add_parser("report", help="physics on a corpus split, per-style table + PNG (robot/report.py)")
     r.add_argument("--data", required=True, help="corpus directory (index.json)")
     r.add_argument("--split", default="test", help="split to run (default: test)")
@@ -25,6 +25,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     r.add_argument("--compare-pd", action="store_true", help="also run the plain PD tracker on every clip")
     r.add_argument("--json", dest="report_json", action="store_true", help="print the report as JSON")
     r.set_defaults(func=handler)
+    h = sub.add_parser("human", help="physics on every imported real dance clip (its own reference), beside a "
+                                     "synthesized corpus split and generated motion (robot/human.py)")
+    h.add_argument("--data", required=True, help="imported real dance ('data import-g1moves' folder)")
+    h.add_argument("--out", dest="report_out", required=True, help="output folder (human_dance.json, human_dance_table.md)")
+    h.add_argument("--synth", default=None, help="a synthesized corpus to run beside it (retargeted)")
+    h.add_argument("--synth-split", default="test", help="its split(s) (default: test)")
+    h.add_argument("--model", default=None, help="a folder of generated motion .npz to run beside it (retargeted)")
+    h.add_argument("--max-clips", type=int, default=None, help="at most this many clips per set, for a quick look")
+    h.add_argument("--json", dest="report_json", action="store_true", help="print the report as JSON")
+    h.set_defaults(func=handler)
 
 
 def handler(args: argparse.Namespace) -> int:
@@ -38,6 +48,13 @@ def handler(args: argparse.Namespace) -> int:
     from robot.run import run_robot
     from robot.sim import POLICIES
 
+    if args.robot_command == "human":
+        from robot.human import physics_report
+
+        rep = physics_report(args.data, args.report_out, synth_dir=args.synth, synth_split=args.synth_split,
+                             model_dir=args.model, max_clips=args.max_clips)
+        emit(rep if args.report_json else {"summary": rep["summary"], "out": args.report_out}, True)
+        return 0
     if args.robot_command == "report":
         from robot.report import robot_report
 
