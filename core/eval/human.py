@@ -186,7 +186,8 @@ def human_distance(real_dir: str | Path, sets: dict[str, tuple[str | Path, str |
             acc[name].append(distance(ws, r_a))
     resampled = {}
     for name, ds in acc.items():
-        resampled[name] = {k: {"mean": float(np.mean([d[k] for d in ds])), "sd": float(np.std([d[k] for d in ds]))}
+        resampled[name] = {k: {"mean": float(np.mean([d[k] for d in ds])), "sd": float(np.std([d[k] for d in ds])),
+                               "median": float(np.median([d[k] for d in ds]))}
                            for k in ("fid_k", "fid_g", "div_k", "div_g", "fid_k_in_place")
                            if all(d[k] is not None for d in ds)}
     return {"real": str(real_dir), "window_s": window_s, "reference": {"clips": int(len(ref_c)), "windows": int(len(ref.kinetic)),
@@ -200,7 +201,7 @@ def _f(v: float | None, nd: int = 2) -> str:
     return "n/a" if v is None else f"{v:.{nd}f}"
 
 
-def markdown(res: dict[str, Any], command: str = "", commit: str = "") -> str:
+def markdown(res: dict[str, Any], command: str = "", commit: str = "", notes: tuple[str, ...] = ()) -> str:
     """The docs page of ``human_distance``'s result."""
     ref = res["reference"]
     lines = [
@@ -227,11 +228,14 @@ def markdown(res: dict[str, Any], command: str = "", commit: str = "") -> str:
                      f"| {_f(r['fid_k_in_place'])} | {_f(r['div_k'])} | {_f(r['div_g'])} | {vs} |")
     dr = res["div_reference"]
     lines += ["", f"Div of the reference half itself: Div_k {_f(dr['div_k'])}, Div_g {_f(dr['div_g'])}.", "",
-              f"Over {res['n_splits']} random halvings of the real takes (seed {res['seed']}), mean ± sd:", "",
+              f"Over {res['n_splits']} random halvings of the real takes (seed {res['seed']}; each time the reference is",
+              "a random half of the takes, the floor the other half): mean ± sd (median).", "",
               "| set | FID_k | FID_g | FID_k in place |", "|---|---|---|---|"]
     for name, r in res["resampled"].items():
-        lines.append(f"| {name} | {r['fid_k']['mean']:.2f} ± {r['fid_k']['sd']:.2f} | {r['fid_g']['mean']:.2f} ± {r['fid_g']['sd']:.2f} "
-                     f"| {r['fid_k_in_place']['mean']:.2f} ± {r['fid_k_in_place']['sd']:.2f} |")
+        cells = [f"{r[k]['mean']:.2f} ± {r[k]['sd']:.2f} ({r[k]['median']:.2f})" for k in ("fid_k", "fid_g", "fid_k_in_place")]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    for note in notes:
+        lines += ["", note]
     if command:
         lines += ["", "Reproduce:", "", "```", command, "```"]
     if commit:
@@ -241,10 +245,10 @@ def markdown(res: dict[str, Any], command: str = "", commit: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
-def write(res: dict[str, Any], doc: str | Path, command: str = "", commit: str = "") -> Path:
+def write(res: dict[str, Any], doc: str | Path, command: str = "", commit: str = "", notes: tuple[str, ...] = ()) -> Path:
     """Write the page and, beside it, the numbers as JSON (``<doc stem>.json``)."""
     doc = Path(doc)
     doc.parent.mkdir(parents=True, exist_ok=True)
-    doc.write_text(markdown(res, command, commit))
+    doc.write_text(markdown(res, command, commit, notes))
     doc.with_suffix(".json").write_text(json.dumps(res, indent=1, default=float) + "\n")
     return doc

@@ -84,6 +84,7 @@ def register(subparsers) -> None:
     h.add_argument("--window-s", type=float, default=10.0, help="[human] window length in seconds (default 10)")
     h.add_argument("--splits", type=int, default=20, help="[human] random halvings of the real takes (default 20)")
     h.add_argument("--doc", default=None, help="[human] write the page (and its .json beside it) here")
+    h.add_argument("--note", action="append", default=[], help="[human] a paragraph to add to the page (repeatable)")
     p.set_defaults(func=handler)
 
 
@@ -247,7 +248,7 @@ def _human(args: argparse.Namespace) -> int:
                                     check=True).stdout.strip()
         except (OSError, subprocess.CalledProcessError):
             commit = ""
-        write(res, args.doc, shlex.join(cmd), commit)
+        write(res, args.doc, shlex.join(cmd), commit, tuple(args.note))
         res["doc"] = str(args.doc)
     emit(res, args.json)
     return 0
