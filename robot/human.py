@@ -71,6 +71,7 @@ from core.motion.skeleton import NUM_JOINTS, PARENTS, REST_OFFSETS, pelvis_heigh
 from robot.frames import C_YUP_TO_ZUP, C_ZUP_TO_YUP
 from robot.model import JOINT_NAMES, NQ, load_g1, tpose_qpos
 from robot.resample import resample_offline
+from robot.sim import FALL_TILT_COS
 
 SOURCE_FPS = 60
 BODY_FPS = 30
@@ -83,6 +84,8 @@ PENETRATION_TOL_M = 0.03  # and no frame's sole deeper than this below it
 CONTACT_M = 0.015  # a G1 foot rests on the floor: sole within this ...
 CONTACT_SPEED = 0.10  # ... and slower than this (m/s, horizontal; a G1 foot gliding faster is not held)
 FOOT_FLOOR_MAX_M = 0.03
+REGROUND_BAND_M = 0.06  # a G1 whose lowest sole is this close to the floor is standing
+REGROUND_SMOOTH_S = 0.2
 BLEND_FRAMES = 3  # foot targets ease in and out of a planted stretch over this many frames
 LICENCE = ("CC BY 4.0: G1 Moves: Motion Capture Dataset for the Unitree G1 Humanoid Robot, M. Chaiet, 2026, "
            "github.com/experientialtech/g1-moves")
@@ -213,6 +216,30 @@ def g1_kinematics(qpos: np.ndarray) -> G1Kinematics:
         site[t] = d.site_xpos
     return G1Kinematics(xpos, xmat, site, {m.body(i).name: i for i in range(m.nbody)},
                         {m.site(i).name: i for i in range(m.nsite)})
+
+
+def reground(qpos: np.ndarray, fps: int = SOURCE_FPS) -> tuple[np.ndarray, dict[str, float]]:
+    """Put the support foot on the floor in every frame where the G1 stands.
+
+    The captures were grounded once per clip (their lowest foot point over the whole take on
+    z = 0), and in some takes the floor drifts: the standing foot hovers 2-4 cm above it for
+    long stretches, which in physics hangs the robot in its harness. Where the lowest sole
+    point is within ``REGROUND_BAND_M`` of the floor, the root height is shifted so that it is
+    on it; elsewhere (a hop, a jump) the shift is interpolated between the neighbouring
+    standing frames, and the shift is smoothed over ``REGROUND_SMOOTH_S``, so jumps keep their
+    height above the floor. Returns the qpos and the shift's figures (m)."""
+    from scipy.ndimage import uniform_filter1d
+
+    kin = g1_kinematics(qpos)
+    low = np.minimum(kin.sole_points("left")[..., 2].min(axis=1), kin.sole_points("right")[..., 2].min(axis=1))
+    stand = low < REGROUND_BAND_M
+    t = np.arange(len(qpos))
+    shift = np.interp(t, t[stand], low[stand]) if stand.any() else np.zeros(len(qpos))
+    shift = uniform_filter1d(shift, max(1, int(round(REGROUND_SMOOTH_S * fps))), mode="nearest")
+    out = qpos.copy()
+    out[:, 2] -= shift
+    return out, {"shift_mean_m": float(np.mean(shift)), "shift_max_abs_m": float(np.max(np.abs(shift))),
+                 "standing_share": float(np.mean(stand))}
 
 
 def check_feet(path: Path, kin: G1Kinematics) -> dict[str, float]:
@@ -460,6 +487,7 @@ def import_g1moves(src: str | Path, out: str | Path, height: float | None = None
         try:
             q60 = read_g1moves_csv(path, g1)
             floor = check_feet(path, g1_kinematics(q60[::6]))  # every 10th of a second suffices
+            q60, floor["reground"] = reground(q60)
             q50 = resample_offline(q60, SOURCE_FPS, REF_FPS)
             q30 = q60[::2]
             fit = fit_smpl(q30, BODY_FPS, off)
@@ -550,6 +578,9 @@ def reference_clip_figures(ref: np.ndarray) -> dict[str, Any]:
     fig["ref_foot_slip_m_per_s"] = kin["foot_slip_m_per_s"]
     fig["ref_penetration_max_m"] = kin["penetration_max_m"]
     fig["log"] = log[:5]
+    kin_ref = g1_kinematics(ref)
+    tilt = kin_ref.xmat[:, kin_ref.body["torso_link"], 2, 2] < FALL_TILT_COS
+    fig["ref_tilt_past_60_s"] = float(tilt.sum()) / REF_FPS  # the sim's fall test fires on these by itself
     return fig
 
 
@@ -559,6 +590,8 @@ def _summary(figs: list[dict[str, Any]]) -> dict[str, Any]:
     ok = [f for f in figs if "error" not in f]
     out = aggregate(ok) if ok else {"clips": 0}
     out["failed_clips"] = [f["id"] for f in figs if "error" in f]
+    if ok and all("ref_tilt_past_60_s" in f for f in ok):
+        out["ref_tilt_past_60_s"] = float(sum(f["ref_tilt_past_60_s"] for f in ok))
     return out
 
 
@@ -623,23 +656,25 @@ def physics_report(human_dir: str | Path, out_dir: str | Path, synth_dir: str | 
 
 def _row(name: str, a: dict[str, Any], clips: Any) -> str:
     if "error" in a:
-        return f"| {name} | {clips} | {a.get('seconds', 0):.0f} | failed: {a['error']} |" + " |" * 9
+        return f"| {name} | {clips} | {a.get('seconds', 0):.0f} | failed: {a['error']} |" + " |" * 10
+    tilt = a.get("ref_tilt_past_60_s")
+    tilt_s = "n/a" if tilt is None else f"{tilt:.1f}"
     return (f"| {name} | {clips} | {a['seconds']:.0f} | {a['falls']:.0f} | {a['tracking_error_rad']:.3f} "
             f"| {100 * a['harness_weight_share']:.0f}% | {a['harness_force_n_mean']:.0f} | {a['harness_moment_nm_mean']:.1f} "
             f"| {100 * a['torque_saturation']:.2f}% | {a['foot_slip_m_per_s']:.2f} ({a['ref_foot_slip_m_per_s']:.2f}) "
-            f"| {a['limit_hits']:.0f} | {a['self_collisions']:.0f} |")
+            f"| {a['limit_hits']:.0f} | {a['self_collisions']:.0f} | {tilt_s} |")
 
 
 def physics_markdown(report: dict[str, Any]) -> str:
     """Two tables: one row per set (length-weighted), then one row per real dance clip."""
     head = ("| {} | clips | s | falls | tracking rad | harness weight share | harness abs force N | harness moment Nm "
-            "| torque sat. | foot slip m/s (ref) | limit hits | self-coll. |")
-    sep = "|" + "|".join(["---"] * 12) + "|"
+            "| torque sat. | foot slip m/s (ref) | limit hits | self-coll. | ref torso past 60 deg, s |")
+    sep = "|" + "|".join(["---"] * 13) + "|"
     lines = [head.format("set"), sep]
     for name, a in report["summary"].items():
         lines.append(_row(name, a, a.get("clips", 0)))
         if a.get("failed_clips"):
-            lines.append(f"| {name}: failed | {len(a['failed_clips'])} | {', '.join(a['failed_clips'])} |" + " |" * 9)
+            lines.append(f"| {name}: failed | {len(a['failed_clips'])} | {', '.join(a['failed_clips'])} |" + " |" * 10)
     lines += ["", head.format("real dance clip"), sep]
     for f in report["per_clip"]["human"]:
         lines.append(_row(f"{f['id']} ({f.get('split')})", f, 1))
