@@ -288,3 +288,20 @@ def test_physics_report_every_clip_is_a_row(corpus, tmp_path, capsys):
     assert s["clips"] == 2 and s["failed_clips"] == [] and s["falls"] == 0
     table = (tmp_path / "human_dance_table.md").read_text()
     assert "| B_C (train) |" in table and "harness weight share" in table
+
+
+def test_reground_puts_the_standing_foot_on_the_floor_and_keeps_a_hop():
+    from robot.human import reground
+
+    q = g1_dance(seconds=3.0, bend=0.0)
+    q[:, 2] += np.linspace(0.0, 0.04, len(q))  # the floor drifts 4 cm over the take
+    hop = slice(80, 100)
+    q[hop, 2] += 0.15  # and the dancer hops
+    out, info = reground(q)
+    kin = g1_kinematics(out)
+    low = np.minimum(kin.sole_points("left")[..., 2].min(1), kin.sole_points("right")[..., 2].min(1))
+    stand = np.ones(len(q), bool)
+    stand[75:105] = False
+    assert np.abs(low[stand]).max() < 0.005
+    assert low[hop].min() > 0.12  # the hop keeps its height above the floor
+    assert info["shift_max_abs_m"] == pytest.approx(0.04, abs=0.005)
