@@ -305,3 +305,16 @@ def test_reground_puts_the_standing_foot_on_the_floor_and_keeps_a_hop():
     assert np.abs(low[stand]).max() < 0.005
     assert low[hop].min() > 0.12  # the hop keeps its height above the floor
     assert info["shift_max_abs_m"] == pytest.approx(0.04, abs=0.005)
+
+
+def test_cli_eval_human_writes_the_page(corpus, tmp_path, capsys):
+    from discoforcing.cli import main
+
+    out, _ = corpus
+    doc = tmp_path / "human_dance.md"
+    assert main(["eval", "human", "--ref", str(out), "--set", f"itself={out}:test", "--window-s", "1", "--splits", "2",
+                 "--doc", str(doc), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["rows"]["itself"]["clips"] == 2 and res["reference"]["clips"] == 2
+    assert "| itself |" in doc.read_text() and doc.with_suffix(".json").is_file()
+    assert main(["eval", "human", "--ref", str(out), "--set", "broken"]) == 2
