@@ -19,4 +19,10 @@ Public API (import from the submodules):
 - ``robot.visual``: ``g1_visual_meshes()``, ``body_poses_yup(data)``, ``G1Poser``.
 - ``robot.bench``: ``bench_robot(seconds) -> dict``, ``compare_trackers``; ``robot.synthetic``: ``dance_motion``.
 - ``robot.report``: ``robot_report(corpus, split, out_dir)`` (``discoforcing robot report``).
+- ``robot.reference``: the 50 Hz reference file (``save_reference``, ``load_reference``,
+  ``reference_beside``), ``play_reference(path, mode)``, ``ReferencePlayer`` (live, on a playhead).
+- ``robot.g1moves``: ``import_g1moves(src, out)`` (G1 Moves real dance: reference + SMPL body,
+  ``discoforcing data import-g1moves``); ``robot.smpl_fit``: ``g1_kinematics(qpos)``,
+  ``fit_smpl(qpos) -> SMPLFit``; ``robot.human_physics``: ``physics_report``
+  (``discoforcing robot human``); ``robot.human_sheet``: ``contact_sheet``.
 """

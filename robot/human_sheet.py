@@ -49,15 +49,15 @@ def contact_sheet(corpus_dir: str | Path, out: str | Path, clips: Sequence[str] 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from core.data.index import read_index
+    from core.data.index import corpus_clips
     from core.motion.avatar import default_avatar
     from core.motion.io import load_motion
     from robot.frames import zup_to_yup
-    from robot.human import load_reference
+    from robot.reference import REF_FPS, load_reference
     from robot.visual import G1Poser, all_vertices_yup, g1_visual_meshes
 
     corpus_dir = Path(corpus_dir)
-    entries = {c["id"]: c for c in read_index(corpus_dir)["clips"]}
+    entries = {c.id: c for c in corpus_clips(corpus_dir, None, require_audio=False)}
     if clips is None:
         ids = sorted(entries)
         clips = [ids[i] for i in np.linspace(0, len(ids) - 1, min(4, len(ids))).astype(int)]
@@ -68,10 +68,10 @@ def contact_sheet(corpus_dir: str | Path, out: str | Path, clips: Sequence[str] 
     for r, cid in enumerate(clips):
         if cid not in entries:
             raise ValueError(f"{corpus_dir}: no clip {cid!r}")
-        m = load_motion(corpus_dir / entries[cid]["motion"])
+        m = load_motion(entries[cid].motion)
         if avatar is None or not np.allclose(avatar.offsets, m.offsets):
             avatar = default_avatar(m.offsets)
-        ref, _ = load_reference(corpus_dir / entries[cid]["robot"])
+        ref, _ = load_reference(corpus_dir / entries[cid].entry["robot"])
         span = len(m) / m.fps if seconds is None else min(seconds, len(m) / m.fps)
         for c, t in enumerate(np.linspace(0.05 * span, 0.95 * span, instants)):
             ax = axes[r, c]
@@ -79,7 +79,7 @@ def contact_sheet(corpus_dir: str | Path, out: str | Path, clips: Sequence[str] 
             V = avatar.pose(m.rotations[f30], m.root[f30])
             V = _face_viewer(V, float(facing_angle(m.joints[f30])), m.joints[f30, 0])
             _draw_mesh(ax, V, avatar.faces, (0.45, 0.62, 0.85), -0.5)
-            k = min(len(ref) - 1, int(round(t * 50)))
+            k = min(len(ref) - 1, int(round(t * REF_FPS)))
             pos, wxyz = poser.poses_yup(ref[k])
             pv = all_vertices_yup(pos, wxyz)
             d = poser.data

@@ -18,7 +18,7 @@ MODES = ("off", "kinematic", "physics")
 class RobotLink:
     """``reference``: a 50 Hz G1 reference file (an imported real dance, ``robot/<id>.npz`` of
     ``data import-g1moves``; ``reference_for(motion_path)`` finds it beside the body clip). The
-    G1 then plays it directly (``robot.human.ReferencePlayer``, no retargeting), following the
+    G1 then plays it directly (``robot.reference.ReferencePlayer``, no retargeting), following the
     frames' music index, instead of retargeting the avatar."""
 
     def __init__(self, mode: str = "kinematic", reference: Any = None) -> None:
@@ -30,7 +30,7 @@ class RobotLink:
         self.reference = reference
         if reference is not None:
             try:
-                from robot.human import ReferencePlayer
+                from robot.reference import ReferencePlayer
 
                 self.robot = ReferencePlayer(reference, mode=mode).start()
                 self.note = "The G1 plays the clip's own 50 Hz reference (no retargeting)."
@@ -120,11 +120,11 @@ def robot_trajectory(motion: Any, mode: str) -> dict[str, Any]:
 
 
 def reference_for(motion_path: Any) -> Any:
-    """The G1 reference imported beside a body clip (``robot.human.reference_beside``), or None."""
+    """The G1 reference imported beside a body clip (``robot.reference.reference_beside``), or None."""
     if motion_path is None:
         return None
     try:
-        from robot.human import reference_beside
+        from robot.reference import reference_beside
     except ImportError:
         return None
     return reference_beside(motion_path)

@@ -1,4 +1,4 @@
-"""G1 Moves import (robot/human.py), playback of a reference, and the distance to human dance.
+"""G1 Moves import (robot/g1moves.py, robot/smpl_fit.py), playback of a reference, and the distance to human dance.
 
 The captures are never in the repository: these tests write their own few seconds of CSV from
 the vendored G1 model. The one test that reads the real data takes its folder from the
@@ -13,8 +13,9 @@ import pytest
 
 from core.motion.canonical import facing_angle
 from core.motion.io import load_motion
-from robot.human import (FEET, G1MovesError, fit_smpl, g1_kinematics, import_g1moves, load_reference,
-                         play_reference, read_g1moves_csv)
+from robot.g1moves import G1MovesError, import_g1moves, read_g1moves_csv
+from robot.reference import load_reference, play_reference
+from robot.smpl_fit import FEET, fit_smpl, g1_kinematics
 from robot.model import JOINT_NAMES, NQ, load_g1
 from robot.resample import num_outputs
 
@@ -100,7 +101,7 @@ def test_each_bad_file_gets_a_clear_error(tmp_path, bad, expect):
     write_csv(path, q)
     if bad == "columns":
         np.savetxt(path, np.zeros((200, 30)), delimiter=",")
-    from robot.human import check_feet
+    from robot.g1moves import check_feet
 
     with pytest.raises(G1MovesError, match=expect) as e:
         qq = read_g1moves_csv(path)
@@ -291,7 +292,7 @@ def test_physics_report_every_clip_is_a_row(corpus, tmp_path, capsys):
 
 
 def test_reground_puts_the_standing_foot_on_the_floor_and_keeps_a_hop():
-    from robot.human import reground
+    from robot.g1moves import reground
 
     q = g1_dance(seconds=3.0, bend=0.0)
     q[:, 2] += np.linspace(0.0, 0.04, len(q))  # the floor drifts 4 cm over the take

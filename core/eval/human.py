@@ -32,11 +32,12 @@ from typing import Any
 
 import numpy as np
 
+from core.data.index import corpus_clips
 from core.eval import metrics as M
 from core.eval.evaluate import in_place, list_clips, load_joints
 from core.eval.features import kinetic_features
+from core.timebase import FPS
 
-FPS = 30
 WINDOW_S = 10.0
 N_JOINTS = 22
 
@@ -80,15 +81,8 @@ def set_files(folder: str | Path, split: str | None = None) -> list[Path]:
     comma list, or None for all) or a flat folder of ``.npz`` / ``.npy`` clips."""
     folder = Path(folder)
     if (folder / "index.json").is_file():
-        from core.data.index import read_index
-
-        clips = read_index(folder)["clips"]
-        if split is not None:
-            want = {s.strip() for s in split.split(",")}
-            clips = [c for c in clips if c.get("split") in want]
-        if not clips:
-            raise ValueError(f"{folder}: no clips" + (f" in split {split!r}" if split else ""))
-        return [folder / c["motion"] for c in clips]
+        want = None if split is None else [s.strip() for s in split.split(",")]
+        return [c.motion for c in corpus_clips(folder, want, require_audio=False)]
     if split is not None:
         raise ValueError(f"{folder}: a split was asked for but the folder has no index.json")
     return list_clips(folder, "set")
@@ -146,9 +140,7 @@ def distance(pred: WindowSet, ref: WindowSet) -> dict[str, Any]:
 
 def _clip_split(real_dir: Path, real: WindowSet) -> tuple[np.ndarray, np.ndarray]:
     """Clip indices of the reference half (``train``) and the held-out half (``test``)."""
-    from core.data.index import read_index
-
-    split = {Path(c["motion"]).stem: c.get("split") for c in read_index(real_dir)["clips"]}
+    split = {c.motion.stem: c.split for c in corpus_clips(real_dir, None, require_audio=False)}
     ref = np.array([i for i, n in enumerate(real.clips) if split.get(n) == "train"])
     held = np.array([i for i, n in enumerate(real.clips) if split.get(n) == "test"])
     if len(ref) < 2 or len(held) < 2:
@@ -209,7 +201,7 @@ def markdown(res: dict[str, Any], command: str = "", commit: str = "", notes: tu
         "",
         "How far is each dance from real people dancing? The reference is real human dance: the 28 dance takes of",
         "G1 Moves (M. Chaiet, 2026, CC BY 4.0), captured markerless, retargeted to the Unitree G1 by the dataset's",
-        "authors and put back on the SMPL body by `discoforcing data import-g1moves` (`robot/human.py`). FID_k /",
+        "authors and put back on the SMPL body by `discoforcing data import-g1moves` (`robot/g1moves.py`). FID_k /",
         "FID_g / Div use the AIST++ kinetic and geometric features (Bailando protocol, `core/eval/metrics.py`),",
         f"on non-overlapping {res['window_s']:g} s windows of every clip, z-scored by the reference's statistics",
         "(`core/eval/human.py`). Lower FID is closer to human dance.",

@@ -1,4 +1,4 @@
-"""Motion files: the ``.npz`` schema of DESIGN.md (write, read, validate)."""
+"""Motion files: the ``.npz`` schema of DESIGN.md (write, read, validate), and ``read_npz``."""
 from __future__ import annotations
 
 import io
@@ -138,16 +138,22 @@ def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
     return buf.getvalue()
 
 
+def read_npz(path: Path, error: type[Exception] = ValueError) -> dict[str, np.ndarray]:
+    """Every array of an ``.npz`` (never unpickles objects); ``error`` naming the file when it is
+    not a readable archive (zip errors, truncation, object arrays)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except Exception as e:  # noqa: BLE001 - whatever np.load raises, the message names it
+        raise error(f"{path}: not a readable .npz ({e})") from e
+
+
 def load_motion(path: str | Path) -> Motion:
     """Read and validate a motion ``.npz`` (never unpickles objects)."""
     path = Path(path)
     if not path.exists():
         raise MotionFileError(f"{path}: no such file")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except Exception as e:  # zip errors, truncation, object arrays
-        raise MotionFileError(f"{path}: not a readable .npz ({e})") from e
+    data = read_npz(path, MotionFileError)
     validate(data, str(path))
     meta = json.loads(str(data["meta"])) if "meta" in data else {}
     return Motion(

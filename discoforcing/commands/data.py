@@ -27,7 +27,7 @@ def register(subparsers) -> None:
         i.add_argument("--json", action="store_true")
         i.set_defaults(func=_importer(fn))
 
-    # --- G1 Moves: real human dance, already on the G1 (robot/human.py) -------------------
+    # --- G1 Moves: real human dance, already on the G1 (robot/g1moves.py) ----------------
     g = sub.add_parser("import-g1moves", help="import G1 Moves (real human dance on the G1, CC BY 4.0): the 50 Hz "
                                                "robot reference and the SMPL body, from a folder you give")
     g.add_argument("--src", required=True, help="the G1 Moves folder (its CSVs anywhere below it)")
@@ -83,7 +83,7 @@ def _importer(fn_name: str):
 
 
 def _import_g1moves(args: argparse.Namespace) -> int:
-    from robot.human import import_g1moves
+    from robot.g1moves import import_g1moves
 
     rep = import_g1moves(args.src, args.out, height=args.height, max_clips=args.max_clips)
     emit(rep, args.json)

@@ -26,7 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     r.add_argument("--json", dest="report_json", action="store_true", help="print the report as JSON")
     r.set_defaults(func=handler)
     h = sub.add_parser("human", help="physics on every imported real dance clip (its own reference), beside a "
-                                     "synthesized corpus split and generated motion (robot/human.py)")
+                                     "synthesized corpus split and generated motion (robot/human_physics.py)")
     h.add_argument("--data", required=True, help="imported real dance ('data import-g1moves' folder)")
     h.add_argument("--out", dest="report_out", required=True, help="output folder (human_dance.json, human_dance_table.md)")
     h.add_argument("--synth", default=None, help="a synthesized corpus to run beside it (retargeted)")
@@ -49,7 +49,7 @@ def handler(args: argparse.Namespace) -> int:
     from robot.sim import POLICIES
 
     if args.robot_command == "human":
-        from robot.human import physics_report
+        from robot.human_physics import physics_report
 
         rep = physics_report(args.data, args.report_out, synth_dir=args.synth, synth_split=args.synth_split,
                              model_dir=args.model, max_clips=args.max_clips)
@@ -67,7 +67,7 @@ def handler(args: argparse.Namespace) -> int:
         raise ValueError("discoforcing robot: give --out and one of --motion or --reference "
                          "(or use 'discoforcing robot report')")
     if args.reference:
-        from robot.human import play_reference
+        from robot.reference import play_reference
 
         result = play_reference(args.reference, args.mode, harness=not args.no_harness, policy=POLICIES[args.policy]())
     else:
