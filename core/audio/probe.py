@@ -127,6 +127,13 @@ def probe_encoder(encoder: Any, corpus_dir: str | Path, ridge: float = 1.0, skip
     test = _split_rows(encoder, corpus_dir, ("test",)) or _split_rows(encoder, corpus_dir, ("val",))
     if train is None or test is None:
         raise ValueError(f"{corpus_dir}: the probe needs train and test (or val) clips with audio and beats")
+    return score_rows(encoder, train, test, ridge, skip_seconds)
+
+
+def score_rows(encoder: Any, train: dict[str, np.ndarray], test: dict[str, np.ndarray], ridge: float = 1.0,
+               skip_seconds: float = 2.0) -> dict:
+    """The probe fitted on ``train`` rows and scored on ``test`` rows (``_split_rows`` dicts; they
+    may come from different corpora, e.g. fit on synthesized music, score on recorded songs)."""
 
     def targets(d: dict) -> np.ndarray:
         ang = 2 * np.pi * d["phase"]

@@ -423,52 +423,36 @@ def _two_bone(hip: np.ndarray, ankle: np.ndarray, pole: np.ndarray, off_knee: np
 # --------------------------------------------------------------------------- real audio
 
 def analyze_audio(audio: np.ndarray, sr: int = SR, meter: int = 4) -> Annotations:
-    """Annotations of a real track with librosa (offline): beats, a downbeat phase guess
-    (the beat phase with the strongest low-frequency onsets), RMS energy, silences."""
-    import librosa
+    """Annotations of a real track, offline: ``core.data.music_import.annotate`` (librosa's beat
+    tracker, downbeats, sections, silences, loudness energy), with the style of each section
+    chosen from what it sounds like (``style_from_hearing``). A track without a beat gets no
+    beats (the dancer stands); ``extra`` says why."""
+    from core.data.music_import import annotate, to_annotations
 
     y = np.asarray(audio, dtype=np.float32)
     if y.ndim > 1:
         y = y.mean(axis=-1) if y.shape[-1] <= 8 else y.mean(axis=0)
-    if sr != SR:
-        y = librosa.resample(y, orig_sr=sr, target_sr=SR)
-    T = len(y) // HOP
-    y = y[: T * HOP]
-    rms = librosa.feature.rms(y=y, frame_length=2048, hop_length=HOP, center=True)[0][:T]
-    rms = np.pad(rms, (0, max(0, T - len(rms))))
-    peak = float(rms.max()) if T else 0.0
-    quiet = rms < max(1e-4, peak * 10 ** (-40 / 20))
-    silence = _runs(quiet, min_len=int(0.4 * FPS))
-    tempo, bt = librosa.beat.beat_track(y=y, sr=SR, units="time")
-    bt = np.asarray(bt, dtype=np.float64)
-    bfr = np.round(bt * FPS).astype(np.int64)
-    keep = ~quiet[np.clip(bfr, 0, max(T - 1, 0))] if T else np.zeros(0, bool)
-    bt = bt[keep]
-    low = librosa.onset.onset_strength(y=y, sr=SR, hop_length=HOP, fmax=250, n_mels=32)
-    low = np.pad(low, (0, max(0, T - len(low))))[:T]
-    bfr = np.clip(np.round(bt * FPS).astype(np.int64), 0, max(T - 1, 0))
-    scores = [low[bfr[k::meter]].mean() if len(bfr[k::meter]) else 0 for k in range(meter)]
-    k0 = int(np.argmax(scores)) if len(bt) else 0
-    bib = (np.arange(len(bt)) - k0) % meter
-    db = 20 * np.log10(np.maximum(rms, 1e-6))
-    lo, hi = np.percentile(db[~quiet], [10, 95]) if np.any(~quiet) else (-60.0, 0.0)
-    energy = np.clip((db - lo) / max(hi - lo, 1e-3), 0, 1)
-    energy[quiet] = 0.0
-    bpm = float(np.atleast_1d(tempo)[0]) if len(bt) else 0.0
-    style = _style_for_tempo(bpm)
-    tempo_f = np.full(T, bpm, dtype=np.float32)
-    return Annotations(frames=T, beat_times=bt, beat_in_bar=bib.astype(np.int64), meter=np.full(len(bt), meter),
-                       beat_style=[style] * len(bt), energy=energy.astype(np.float64), silence=silence, tempo=tempo_f,
-                       source="librosa", extra={"bpm": bpm, "style_guess": style})
+    an = annotate(y, sr, meter)
+    ann = to_annotations(an)
+    ann.source = "librosa"
+    styles = [s["style"] for s in an.sections if s.get("style")]
+    ann.extra.update(bpm=an.bpm, style_guess=max(set(styles), key=styles.count) if styles else "ballad",
+                     no_beat_reason=an.reason, sections=an.sections)
+    return ann
 
 
-def _style_for_tempo(bpm: float) -> str:
-    if bpm < 80:
+def style_from_hearing(bpm: float, energy: float, percussive: float) -> str:
+    """The move vocabulary for a stretch of recorded music, from what it sounds like: its tempo
+    (bpm; 0 = no beat), its loudness within the song (``energy`` 0..1) and how strongly its beats
+    stand out of the onsets (``percussive``: beat salience, ~1 for none, 2+ for a drum kit).
+    Quiet or beatless stretches get the calm vocabulary; a clear steady beat at club tempo the
+    house one; fast music dnb (danced in half time, ``HALF_TIME_BPM``)."""
+    if bpm <= 0 or bpm < 80 or (energy < 0.3 and percussive < 1.6):
         return "ballad"
     if bpm < 106:
-        return "hiphop"
+        return "hiphop" if energy >= 0.45 or percussive >= 1.6 else "reggaeton"
     if bpm < 135:
-        return "house"
+        return "house" if percussive >= 1.5 else "breakbeat"
     if bpm < 150:
         return "breakbeat"
     return "dnb"
@@ -520,7 +504,8 @@ def choreograph_file(path: str | Path, out: str | Path | None = None, dancer: Da
         rep["reason"] = "silent (more than 90% below -40 dB)"
         return rep
     if len(ann.beat_times) < 8:
-        rep["reason"] = f"no usable beat ({len(ann.beat_times)} beats found)"
+        why = ann.extra.get("no_beat_reason") or f"{len(ann.beat_times)} beats found"
+        rep["reason"] = f"no usable beat ({why})"
         return rep
     ch = choreograph(ann, dancer, seed)
     rep.update(status="ok", frames=ann.frames, beats=len(ann.beat_times), bpm=ann.extra.get("bpm"),

@@ -47,6 +47,32 @@ def register(subparsers) -> None:
     d.add_argument("--json", action="store_true")
     d.set_defaults(func=_demo)
 
+    # recorded music: Debian game-music packages and a user's own files
+    fm = sub.add_parser("fetch-music", help="fetch permissively licensed game music (Debian packages, apt-get download)")
+    fm.add_argument("--cache", default=None, help="where the packages go (default ~/.cache/discoforcing/music, "
+                                                   "or $DISCOFORCING_MUSIC_CACHE)")
+    fm.add_argument("--packages", default=None, help="comma-separated package names (default: all known)")
+    fm.add_argument("--update", action="store_true", help="run apt-get update first (root only)")
+    fm.add_argument("--json", action="store_true")
+    fm.set_defaults(func=_fetch_music)
+
+    im = sub.add_parser("import-music", help="recorded songs -> corpus clips (offline beats, sections; the choreographer dances)")
+    im.add_argument("--src", nargs="+", required=True, help="audio files and folders (a fetch-music cache, a music collection)")
+    im.add_argument("--out", required=True, help="corpus directory to write (or, with --append, to add to)")
+    im.add_argument("--append", action="store_true", help="add the clips to an existing corpus")
+    im.add_argument("--test-packages", default=None,
+                    help="comma-separated packages held out as the test split (default: nexuiz-music,"
+                         "fretsonfire-songs-muldjord; '' for none)")
+    im.add_argument("--test-split", default="test", help="split name of the held-out songs (default test)")
+    im.add_argument("--licence", default=None, help="licence of your own files (recorded per clip)")
+    im.add_argument("--seed", type=int, default=0)
+    im.add_argument("--jobs", type=int, default=1)
+    im.add_argument("--max-songs", type=int, default=None)
+    im.add_argument("--max-seconds", type=float, default=120.0,
+                    help="a longer song gives its middle this many seconds (0: whole songs; default 120)")
+    im.add_argument("--json", action="store_true")
+    im.set_defaults(func=_import_music)
+
     c = sub.add_parser("choreograph", help="dance to a real audio file (librosa analysis)")
     c.add_argument("--audio", required=True)
     c.add_argument("--out", required=True)
@@ -108,3 +134,26 @@ def _choreograph(args: argparse.Namespace) -> int:
     rep.pop("choreography", None)
     emit(rep, args.json)
     return 0 if rep["status"] == "ok" else 1
+
+
+def _fetch_music(args: argparse.Namespace) -> int:
+    from core.data.music_import import DEFAULT_CACHE, PACKAGES, fetch_packages
+
+    names = tuple(n.strip() for n in args.packages.split(",") if n.strip()) if args.packages else tuple(PACKAGES)
+    emit(fetch_packages(names, args.cache or DEFAULT_CACHE, update=args.update), args.json)
+    return 0
+
+
+def _import_music(args: argparse.Namespace) -> int:
+    from core.data.music_import import TEST_PACKAGES, import_music
+
+    test = TEST_PACKAGES if args.test_packages is None else tuple(
+        n.strip() for n in args.test_packages.split(",") if n.strip())
+    rep = import_music(args.src, args.out, test_packages=test, seed=args.seed, jobs=args.jobs, append=args.append,
+                       test_split=args.test_split, licence=args.licence, max_songs=args.max_songs,
+                       max_seconds=args.max_seconds or None)
+    if args.json:
+        emit(rep, True)
+    else:
+        print(json.dumps(rep, indent=1))
+    return 0

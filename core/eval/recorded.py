@@ -1,0 +1,269 @@
+"""Recorded music: does the model dance to songs people have, not only to the synthesizer?
+
+``recorded_eval(corpus, checkpoint, split="test")`` takes the held-out recorded songs of an
+imported corpus (``core.data.music_import``; whole packages kept out of training), cuts
+``seconds`` (30) from the middle of each, and
+
+- streams the model on each excerpt through the live engine on a virtual clock (the studio's
+  code path), seed ``seed + i``, from the rest pose;
+- scores BAS (Bailando's, ``core.eval.metrics.clip_bas``) against the excerpt's own beats
+  (librosa's offline ``beat_track`` with its defaults, on the excerpt: the common reference)
+  and against the next song's beats (chance: motion that ignores the music scores this), the
+  gain between the two, hit depth and stop-on-beat (``beat_speed_profile`` / ``beat_stop_timing``),
+  overall, per tempo band (``TEMPO_BANDS``, the fast band above 135 bpm) and per package;
+- does the same for the corpus dancer (the choreographer's dance to the same excerpt), the
+  reference of what following the beat scores on these songs.
+
+``music_probe_recorded(corpus, synth_corpus, checkpoint)`` runs the rhythm probe
+(``core.audio.probe``) of the VQ-PAE and of the librosa baseline on the held-out songs' excerpts:
+fitted on the synthesized train split and scored on its test split (the reference figure) and on
+the recorded songs, and fitted on the recorded train songs' excerpts; plus, per song, the
+encoder's own tempo readout against librosa's offline tempo (within 4 %, an octave off, other).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from core.audio import HOP, SR
+from core.engine import FPS, Controls
+
+TEMPO_BANDS: tuple[tuple[str, float, float], ...] = (("< 100 bpm", 0.0, 100.0), ("100-135 bpm", 100.0, 135.0),
+                                                    ("> 135 bpm", 135.0, 1e9))
+
+
+@dataclass
+class Excerpt:
+    """``seconds`` from the middle of a song, with librosa's offline beats of that excerpt."""
+
+    id: str
+    package: str
+    licence: str
+    audio: np.ndarray  # mono float32 at SR
+    start_frame: int  # in the song
+    beats: np.ndarray  # (B,) frames of the excerpt
+    bpm: float  # librosa's tempo of the excerpt
+    dancer: np.ndarray | None = None  # (T, 22, 3) the corpus dancer over the same frames
+
+    @property
+    def frames(self) -> int:
+        return len(self.audio) // HOP
+
+
+def tempo_band(bpm: float) -> str:
+    for name, lo, hi in TEMPO_BANDS:
+        if lo <= bpm < hi:
+            return name
+    return TEMPO_BANDS[-1][0]
+
+
+def middle_excerpts(corpus_dir: str | Path, split: str = "test", seconds: float = 30.0,
+                    max_songs: int | None = None) -> list[Excerpt]:
+    """The excerpts of the recorded songs of ``split`` (clips with ``source == "recorded"``;
+    songs the importer found no beat in are left out: there is nothing to align to)."""
+    from core.audio.io import load_audio
+    from core.data.index import read_index
+    from core.data.quality import track_beats
+    from core.motion.io import load_motion
+
+    corpus = Path(corpus_dir)
+    clips = [c for c in read_index(corpus)["clips"]
+             if c.get("split") == split and c.get("source") == "recorded" and c.get("beat", True) and c.get("audio")]
+    clips = sorted(clips, key=lambda c: c["id"])[: max_songs or None]
+    if not clips:
+        raise ValueError(f"{corpus}: no recorded clips with a beat in split {split!r} "
+                         "(import songs with `discoforcing data import-music`)")
+    n = int(round(seconds * FPS))
+    out = []
+    for c in clips:
+        ap = Path(c["audio"])
+        audio = load_audio(ap if ap.is_absolute() else corpus / ap)
+        T = len(audio) // HOP
+        if T < n:
+            raise ValueError(f"clip {c['id']!r}: {T / FPS:.1f} s of audio, shorter than the {seconds:g} s excerpt")
+        s0 = (T - n) // 2
+        seg = audio[s0 * HOP:(s0 + n) * HOP].astype(np.float32)
+        bpm, bt = track_beats(seg, SR)
+        beats = np.unique(np.round(bt * FPS).astype(np.int64))
+        beats = beats[(beats >= 0) & (beats < n)]
+        m = load_motion(corpus / c["motion"])
+        dancer = np.asarray(m.joints[s0:s0 + n], np.float32) if len(m.joints) >= s0 + n else None
+        out.append(Excerpt(c["id"], c.get("package", "?"), c.get("licence", "?"), seg, int(s0), beats, float(bpm),
+                           dancer))
+    return out
+
+
+def stream_excerpts(checkpoint, excerpts: Sequence[Excerpt], controls: Controls = Controls(), seed: int = 0,
+                    verbose: bool = False) -> list[dict[str, Any]]:
+    """The engine on each excerpt (virtual clock, seed ``seed + i``): joints and tick times."""
+    from core.audio.sources import ArraySource
+    from core.eval.protocol import check_controls, make_engine, resolve_bundle, warm_up
+    from core.generate import generate
+
+    bundle = resolve_bundle(checkpoint)
+    check_controls(bundle, controls)
+    warm_up(bundle)
+    out = []
+    for i, ex in enumerate(excerpts):
+        ctl = dataclasses.replace(controls, seed=int(seed) + i)
+        eng = make_engine(bundle, ctl)
+        t0 = time.perf_counter()
+        frames, _ = generate(eng, [ArraySource(ex.audio, name=ex.id)], ex.frames / FPS)
+        if len(frames) != ex.frames:
+            raise RuntimeError(f"{ex.id}: the stream emitted {len(frames)} of {ex.frames} frames")
+        ticks = np.asarray([f.tick_ms for f in frames], np.float64)
+        out.append({"id": ex.id, "joints": np.stack([f.joints for f in frames]).astype(np.float32),
+                    "tick_ms_p50": float(np.median(ticks)), "tick_ms_p99": float(np.percentile(ticks, 99)),
+                    "wall_s": time.perf_counter() - t0, "seed": ctl.seed})
+        if verbose:
+            print(f"[recorded] {ex.id}: {ex.frames} frames in {out[-1]['wall_s']:.1f} s", flush=True)
+    return out
+
+
+def _bas(joints: np.ndarray, beats: np.ndarray) -> float | None:
+    from core.eval import metrics as M
+
+    try:
+        return M.clip_bas(joints, beats, M.get_protocol("bailando"))
+    except ValueError:
+        return None
+
+
+def score_motion(joints: Sequence[np.ndarray], excerpts: Sequence[Excerpt]) -> dict[str, Any]:
+    """BAS against each excerpt's own beats and against the next excerpt's beats (chance), the
+    gain, hit depth and stop timing: overall, per tempo band and per package, and per song."""
+    from core.eval import metrics as M
+
+    if len(joints) != len(excerpts) or len(excerpts) < 2:
+        raise ValueError(f"need one motion per excerpt and at least two excerpts (got {len(joints)}, {len(excerpts)})")
+    rows = []
+    for i, (j, ex) in enumerate(zip(joints, excerpts)):
+        other = excerpts[(i + 1) % len(excerpts)]
+        prof, cnt = M.beat_speed_profile(j, ex.beats)
+        off, dep = M.beat_stop_timing(j, ex.beats)
+        rows.append({"id": ex.id, "package": ex.package, "bpm": round(ex.bpm, 2), "band": tempo_band(ex.bpm),
+                     "bas": _bas(j, ex.beats), "bas_chance": _bas(j, other.beats), "chance_from": other.id,
+                     "_prof": prof, "_cnt": cnt, "_off": off, "_dep": dep})
+
+    def pool(rs: list[dict[str, Any]]) -> dict[str, Any]:
+        own = [r["bas"] for r in rs if r["bas"] is not None and r["bas_chance"] is not None]
+        ch = [r["bas_chance"] for r in rs if r["bas"] is not None and r["bas_chance"] is not None]
+        tot = sum((r["_prof"] for r in rs), np.zeros(10))
+        n = sum(r["_cnt"] for r in rs)
+        st = M.stop_timing_summary(np.concatenate([r["_off"] for r in rs]), np.concatenate([r["_dep"] for r in rs]))
+        return {"songs": len(rs), "bas": _r(np.mean(own)) if own else None, "bas_chance": _r(np.mean(ch)) if ch else None,
+                "gain": _r(np.mean(own) - np.mean(ch)) if own else None,
+                "hit_depth": _r(M.hit_depth(tot / n)) if n else None,
+                **{k: (_r(v) if v is not None else None) for k, v in st.items()}}
+
+    by_band = {b: pool([r for r in rows if r["band"] == b]) for b, _, _ in TEMPO_BANDS if any(r["band"] == b for r in rows)}
+    pkgs = sorted({r["package"] for r in rows})
+    return {"overall": pool(rows), "per_tempo_band": by_band,
+            "per_package": {p: pool([r for r in rows if r["package"] == p]) for p in pkgs},
+            "songs": [{k: (_r(v) if isinstance(v, float) else v) for k, v in r.items() if not k.startswith("_")}
+                      for r in rows]}
+
+
+def _r(x: float, nd: int = 4) -> float:
+    return round(float(x), nd)
+
+
+def recorded_eval(corpus_dir: str | Path, checkpoint=None, split: str = "test", seconds: float = 30.0,
+                  controls: Controls = Controls(), seed: int = 0, max_songs: int | None = None,
+                  verbose: bool = False) -> dict[str, Any]:
+    """The model and the corpus dancer on the held-out recorded songs (see the module doc)."""
+    from core.eval.protocol import checkpoint_name
+
+    t0 = time.perf_counter()
+    ex = middle_excerpts(corpus_dir, split, seconds, max_songs)
+    streams = stream_excerpts(checkpoint, ex, controls, seed, verbose)
+    model = score_motion([s["joints"] for s in streams], ex)
+    dancer = score_motion([e.dancer for e in ex], ex) if all(e.dancer is not None for e in ex) else None
+    ticks = np.asarray([s["tick_ms_p50"] for s in streams])
+    return {"corpus": str(corpus_dir), "split": split, "checkpoint": checkpoint_name(checkpoint),
+            "seconds": seconds, "seed": seed, "songs": len(ex), "packages": sorted({e.package for e in ex}),
+            "licences": sorted({e.licence for e in ex}),
+            "beats": "librosa.beat.beat_track (defaults) on each excerpt; chance = the next song's beats",
+            "tempo_bands": [b for b, _, _ in TEMPO_BANDS],
+            "model": model, "dancer": dancer, "controls": dataclasses.asdict(controls),
+            "tick_ms_p50_median": _r(float(np.median(ticks)), 3), "elapsed_s": round(time.perf_counter() - t0, 1)}
+
+
+# --------------------------------------------------------------------------- music probe
+
+def _excerpt_corpus(excerpts_by_split: dict[str, Sequence[Excerpt]], root: Path) -> Path:
+    """A small corpus of excerpts (audio, beats, a per-frame tempo target) the probe reads."""
+    from core.data.corpus import write_wav
+
+    clips = []
+    for split, exs in excerpts_by_split.items():
+        for e in exs:
+            write_wav(root / "audio" / f"{e.id}.wav", e.audio)
+            tempo = np.zeros(e.frames, np.float32)
+            if len(e.beats) >= 2:
+                tempo[e.beats[0]:e.beats[-1]] = e.bpm
+            (root / "motion").mkdir(parents=True, exist_ok=True)
+            np.savez(root / "motion" / f"{e.id}.npz", beats=e.beats.astype(np.int64), tempo=tempo)
+            clips.append({"id": e.id, "split": split, "audio": f"audio/{e.id}.wav", "motion": f"motion/{e.id}.npz"})
+    (root / "index.json").write_text(json.dumps({"version": 1, "clips": clips}))
+    return root
+
+
+def song_tempo(encoder: Any, excerpts: Sequence[Excerpt], skip_seconds: float = 2.0) -> dict[str, Any]:
+    """Per song: the median of the encoder's own tempo readout after ``skip_seconds`` against
+    librosa's offline tempo of the excerpt: within 4 %, an octave off (within 4 % of half,
+    double, a third or three times), or other."""
+    rows = []
+    for e in excerpts:
+        feats = encoder.encode_offline(e.audio)
+        r = float(np.median(encoder.tempo_readout(feats)[int(skip_seconds * FPS):]))
+        ratio = r / e.bpm
+        ok = abs(ratio - 1) < 0.04
+        octave = (not ok) and any(abs(ratio / k - 1) < 0.04 for k in (0.5, 2.0, 1 / 3, 3.0, 2 / 3, 1.5))
+        rows.append({"id": e.id, "bpm": round(e.bpm, 2), "readout_bpm": round(r, 2), "within_4pct": ok,
+                     "octave": octave})
+    n = len(rows)
+    return {"songs": n, "within_4pct": _r(sum(r["within_4pct"] for r in rows) / n),
+            "octave": _r(sum(r["octave"] for r in rows) / n),
+            "other": _r(sum(not r["within_4pct"] and not r["octave"] for r in rows) / n), "per_song": rows}
+
+
+def music_probe_recorded(corpus_dir: str | Path, synth_corpus: str | Path, checkpoint=None, split: str = "test",
+                         seconds: float = 30.0, kinds: Sequence[str] = ("vqpae", "librosa"),
+                         max_songs: int | None = None) -> dict[str, Any]:
+    """The rhythm probe of each encoder: fitted on the synthesized train split, scored on the
+    synthesized test split and on the recorded ``split``; fitted on the recorded train songs
+    (their middle excerpts), scored on the recorded ``split``; and the per-song tempo readout."""
+    from core.audio.encoder import make_encoder
+    from core.audio.probe import _split_rows, score_rows
+
+    ckpt_dir = None
+    if checkpoint is None:
+        from core.model.bundle import DEFAULT_CHECKPOINT_DIR as ckpt_dir
+    else:
+        ckpt_dir = checkpoint
+    test_ex = middle_excerpts(corpus_dir, split, seconds, max_songs)
+    train_ex = middle_excerpts(corpus_dir, "train", seconds, None)
+    out: dict[str, Any] = {"songs": len(test_ex), "train_songs": len(train_ex), "checkpoint": str(ckpt_dir)}
+    with tempfile.TemporaryDirectory() as tmp:
+        root = _excerpt_corpus({"train": train_ex, "test": test_ex}, Path(tmp))
+        for kind in kinds:
+            enc = make_encoder(kind, ckpt_dir if kind == "vqpae" else None)
+            syn_tr = _split_rows(enc, Path(synth_corpus), ("train",))
+            syn_te = _split_rows(enc, Path(synth_corpus), ("test",))
+            rec_tr = _split_rows(enc, root, ("train",))
+            rec_te = _split_rows(enc, root, ("test",))
+            res = {"synth_test": score_rows(enc, syn_tr, syn_te), "recorded_fit_synth": score_rows(enc, syn_tr, rec_te),
+                   "recorded_fit_recorded": score_rows(enc, rec_tr, rec_te)}
+            if callable(getattr(enc, "tempo_readout", None)):
+                res["song_tempo"] = song_tempo(enc, test_ex)
+            res["phase_err_ratio"] = _r(res["recorded_fit_synth"]["phase_err"] / res["synth_test"]["phase_err"])
+            out[kind] = res
+    return out

@@ -1,0 +1,206 @@
+"""Recorded songs as corpus clips: finding songs (stems, duplicates, sound effects), licences,
+offline annotation (a beat where there is one, none in noise or speech-like sound), the
+importer's corpus and quality report, and the recorded-music scores."""
+import json
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from core.data.music_import import (MIN_SONG_S, annotate, find_songs, import_music, licence_of, load_song,
+                                    split_of)
+from core.data.quality import beat_fmeasure
+from core.data.synth import SR, spec_from_plan, synthesize_track
+
+DEP5 = """Format: https://www.debian.org/doc/packaging-manuals/copyright-format/1.0/
+Upstream-Name: Some Game
+
+Files: *
+Copyright: 2011 Someone
+License: GPL-2+
+
+Files: debian/*
+Copyright: 2013 Someone else
+License: MIT
+"""
+PROSE_CC = """The songs are Copyright (c) 2009 El Senator and are licenced under the terms of the
+Creative Commons Attribution ShareAlike licence 3.0: ..."""
+PROSE_GPL = """This program is free software; you can redistribute it and/or modify it under the terms of
+the GNU General Public License as published by the Free Software Foundation; either version 2 of
+the License, or (at your option) any later version."""
+
+
+def _track(seed: int, bpm: float, seconds: float, style: str = "house") -> np.ndarray:
+    bars = int(np.ceil(seconds * bpm / 60 / 4)) + 1
+    return synthesize_track(spec_from_plan(seed, seconds, [(style, bpm, bars, "drop")])).audio
+
+
+def _speechlike(seconds: float, seed: int = 0) -> np.ndarray:
+    """Syllable-like bursts (voiced tone + noise) at irregular times, with pauses: no beat."""
+    rng = np.random.default_rng(seed)
+    y = np.zeros(int(seconds * SR))
+    t = 0.0
+    while t < seconds - 1:
+        n = int(rng.uniform(0.08, 0.35) * SR)
+        s = int(t * SR)
+        tt = np.arange(n) / SR
+        syl = 0.5 * np.sin(2 * np.pi * rng.uniform(100, 220) * tt) + 0.3 * rng.standard_normal(n)
+        y[s:s + n] += syl * np.hanning(n) * rng.uniform(0.3, 1.0)
+        t += n / SR + rng.exponential(0.15) + (rng.uniform(0.3, 0.9) if rng.random() < 0.15 else 0.0)
+    return (0.5 * y / np.abs(y).max()).astype(np.float32)
+
+
+def test_licence_of_copyright_files():
+    assert licence_of(DEP5) == "GPL-2+"
+    assert licence_of(PROSE_CC) == "CC-BY-SA-3.0"
+    assert licence_of(PROSE_GPL) == "GPL-2+"
+    assert licence_of("All rights reserved.") == "unknown"
+
+
+def test_find_songs_mixes_stems_drops_copies_and_effects(tmp_path):
+    a = _track(1, 120, 22.0)
+    b = _track(2, 96, 22.0, "hiphop")
+    col = tmp_path / "collection"
+    (col / "band" / "first").mkdir(parents=True)
+    sf.write(col / "band" / "first" / "song.ogg", 0.5 * a, SR)
+    sf.write(col / "band" / "first" / "guitar.ogg", 0.5 * b, SR)
+    sf.write(col / "second.wav", b, SR)
+    (col / "de").mkdir()
+    sf.write(col / "de" / "second.wav", b, SR)  # a byte-identical copy (one per language)
+    sf.write(col / "click.wav", b[: SR], SR)  # a one-second sound effect
+    songs = find_songs([col])
+    assert [s.id for s in songs] == ["collection__first", "collection__second"]
+    stems = songs[0]
+    assert stems.stems and [f.name for f in stems.files] == ["song.ogg", "guitar.ogg"]
+    mix, full, start = load_song(stems)
+    assert start == 0.0 and abs(full - 22.0) < 0.05
+    mid, full, start = load_song(songs[1], max_seconds=10.0)  # only the middle is decoded
+    assert abs(len(mid) - 10 * SR) < SR // 100 and abs(start - 6.0) < 0.05
+    k = int(start * SR)
+    assert np.abs(mid[SR:-SR] - b[k + SR:k + len(mid) - SR]).max() < 2e-3  # the same samples as the song
+    assert abs(len(mix) - len(a)) < SR // 100
+    ref = 0.5 * a + 0.5 * b
+    ref = ref * min(1.0, 0.99 / np.abs(ref).max())
+    n = min(len(mix), len(ref))
+    assert np.corrcoef(mix[:n], ref[:n])[0, 1] > 0.98  # both stems are in the mix (Vorbis is lossy)
+    assert all(s.licence.startswith("unknown") for s in songs)
+    assert find_songs([col], licence="CC-BY-4.0")[0].licence == "CC-BY-4.0"
+    with pytest.raises(FileNotFoundError, match="nowhere"):
+        find_songs([tmp_path / "nowhere"])
+    (tmp_path / "notes.txt").write_text("hello")
+    with pytest.raises(ValueError, match="not an audio file"):
+        find_songs([tmp_path / "notes.txt"])
+    assert MIN_SONG_S > 1.0
+
+
+def test_annotate_finds_the_beat_of_music_and_none_in_noise_or_speech():
+    tr = synthesize_track(spec_from_plan(5, 24.0, [("house", 124, 14, "drop")]))
+    an = annotate(tr.audio)
+    assert an.has_beat and not an.reason
+    assert abs(an.bpm - 124) / 124 < 0.04
+    assert beat_fmeasure(tr.beat_times, an.beat_times) > 0.9
+    assert (an.beat_in_bar == 0).sum() >= len(an.beat_times) // 4 - 1
+    assert an.tempo.max() > 0 and an.energy.max() <= 1.0 and an.sections
+    assert all(s.get("style") for s in an.sections if s["name"] != "silence")
+    rng = np.random.default_rng(0)
+    for name, y in (("noise", (0.3 * rng.standard_normal(24 * SR)).astype(np.float32)),
+                    ("speech", _speechlike(24.0))):
+        an = annotate(y)
+        assert not an.has_beat, name
+        assert "pulse" in an.reason or "beats" in an.reason, (name, an.reason)
+        assert len(an.beat_times) == 0 and an.bpm == 0.0 and not (an.tempo > 0).any()
+    with pytest.raises(ValueError, match="too short"):
+        annotate(np.zeros(SR // 2, np.float32))
+
+
+def test_style_from_hearing():
+    from core.data.choreo import style_from_hearing
+
+    assert style_from_hearing(0.0, 0.8, 3.0) == "ballad"  # no beat: calm
+    assert style_from_hearing(124.0, 0.2, 1.2) == "ballad"  # a quiet passage
+    assert style_from_hearing(124.0, 0.8, 3.0) == "house"
+    assert style_from_hearing(172.0, 0.9, 3.0) == "dnb"
+    assert style_from_hearing(92.0, 0.8, 3.0) == "hiphop"
+
+
+@pytest.fixture(scope="module")
+def imported(tmp_path_factory):
+    root = tmp_path_factory.mktemp("music")
+    for pkg, songs in (("rockpack", ((11, 150, "dnb"), (12, 128, "house"))), ("chillpack", ((13, 96, "hiphop"),))):
+        for seed, bpm, style in songs:
+            (root / pkg).mkdir(exist_ok=True)
+            sf.write(root / pkg / f"song{seed}.wav", _track(seed, bpm, 21.0, style), SR)
+    sf.write(root / "chillpack" / "talk.wav", _speechlike(21.0, seed=3), SR)
+    out = root / "corpus"
+    rep = import_music([root / "rockpack", root / "chillpack"], out, test_packages=("rockpack",), seed=0)
+    return root, out, rep
+
+
+def test_import_music_writes_a_corpus_with_licences_and_a_quality_report(imported):
+    root, out, rep = imported
+    index = json.loads((out / "index.json").read_text())
+    clips = {c["id"]: c for c in index["clips"]}
+    assert set(clips) == {"rockpack__song11_d0", "rockpack__song12_d0", "chillpack__song13_d0", "chillpack__talk_d0"}
+    assert {c["split"] for c in clips.values() if c["package"] == "rockpack"} == {"test"}
+    assert {c["split"] for c in clips.values() if c["package"] == "chillpack"} <= {"train", "val"}
+    for c in clips.values():
+        assert c["source"] == "recorded" and c["licence"].startswith("unknown") and c["package"] in c["licence"]
+        assert (out / c["audio"]).exists() and (out / c["motion"]).exists()
+    talk = clips["chillpack__talk_d0"]
+    assert talk["beat"] is False and "pulse" in talk["no_beat_reason"]
+    assert rep["no_beat"] == ["chillpack__talk_d0"]
+    assert rep["quality"]["no_beat"][0]["id"] == "chillpack__talk_d0"
+    with np.load(out / talk["motion"]) as z:
+        assert len(z["beats"]) == 0 and len(z["beat_times"]) == 0
+        joints = z["joints"]
+    assert np.linalg.norm(np.diff(joints, axis=0), axis=-1).mean() * 30 < 0.1  # the dancer stands
+    with np.load(out / clips["rockpack__song11_d0"]["motion"]) as z:
+        assert len(z["beats"]) > 20 and {"tempo", "energy", "section", "style_id", "contact"} <= set(z.files)
+        assert abs(clips["rockpack__song11_d0"]["bpm"] - 150) / 150 < 0.04
+    q = rep["quality"]["overall"]
+    assert q["clips"] == 4 and q["bas"] > 0.5 and q["skate_share"] < 0.05
+    assert set(rep["quality"]["per_package"]) == {"rockpack", "chillpack"}
+    assert split_of(find_songs([root / "rockpack"])[0], ("rockpack",)) == "test"
+
+
+def test_import_music_refuses_to_overwrite_and_appends(imported, tmp_path):
+    root, out, _ = imported
+    with pytest.raises(FileExistsError, match="--append"):
+        import_music([root / "chillpack"], out, test_packages=())
+    base = tmp_path / "synth"
+    base.mkdir()
+    (base / "index.json").write_text(json.dumps({"version": 1, "source": "synth", "generator": {"name": "x"},
+                                                 "clips": [{"id": "s0_t00000_d0", "split": "train"}]}))
+    rep = import_music([root / "chillpack"], base, test_packages=(), append=True, max_songs=1)
+    index = json.loads((base / "index.json").read_text())
+    assert rep["clips"] == 1 and len(index["clips"]) == 2 and index["sources"] == ["recorded", "synth"]
+    assert "s0_t00000_d0" in {c["id"] for c in index["clips"]}
+
+
+def test_recorded_scores_own_beats_above_chance(imported):
+    from core.eval.recorded import middle_excerpts, score_motion
+
+    _, out, _ = imported
+    ex = middle_excerpts(out, "test", seconds=12.0)
+    assert [e.id for e in ex] == ["rockpack__song11_d0", "rockpack__song12_d0"]
+    assert all(e.frames == 360 and e.dancer is not None and len(e.beats) > 10 for e in ex)
+    s = score_motion([e.dancer for e in ex], ex)
+    o = s["overall"]
+    assert o["songs"] == 2 and o["bas"] > o["bas_chance"] and o["gain"] > 0.1
+    assert set(s["per_tempo_band"]) == {"> 135 bpm", "100-135 bpm"}
+    assert s["per_package"]["rockpack"]["songs"] == 2
+    assert 0 <= o["hit_depth"] <= 1 and 0 <= o["stop_on_beat"] <= 1
+    with pytest.raises(ValueError, match="no recorded clips"):
+        middle_excerpts(out, "nosuchsplit")
+
+
+def test_cli_import_music(tmp_path, capsys):
+    from discoforcing.cli import main
+
+    sf.write(tmp_path / "one.wav", _track(21, 110, 21.0), SR)
+    rc = main(["data", "import-music", "--src", str(tmp_path / "one.wav"), "--out", str(tmp_path / "c"),
+               "--licence", "CC0-1.0", "--test-packages", "", "--json"])
+    rep = json.loads(capsys.readouterr().out)
+    assert rc == 0 and rep["clips"] == 1 and rep["licences"] == ["CC0-1.0 (files)"]
+    rc = main(["data", "import-music", "--src", str(tmp_path / "missing.wav"), "--out", str(tmp_path / "d")])
+    assert rc != 0 and "missing.wav" in capsys.readouterr().err
