@@ -43,6 +43,10 @@ CKPT_FILES := vae.safetensors vae.json feature_norm.safetensors latent_norm.safe
 	ar.safetensors ar.json
 checkpoint: $(BIN)/.installed
 	$(BIN)/discoforcing data synth --out data/corpus --minutes 60 --seed 0 --jobs 2
+	# recorded songs (Debian game-music packages, cached in data/music, never committed): train packages
+	# join the corpus; nexuiz-music and fretsonfire-songs-muldjord are held out as split recorded_test
+	$(BIN)/discoforcing data fetch-music --cache data/music
+	$(BIN)/discoforcing data import-music --src data/music --out data/corpus --append --test-split recorded_test --jobs 2
 	$(BIN)/discoforcing train all --data data/corpus --out runs/default --preset default --device $(DEVICE)
 	mkdir -p assets/checkpoints/default docs/training
 	cd runs/default && cp $(CKPT_FILES) ../../assets/checkpoints/default/

@@ -204,3 +204,32 @@ def test_cli_import_music(tmp_path, capsys):
     assert rc == 0 and rep["clips"] == 1 and rep["licences"] == ["CC0-1.0 (files)"]
     rc = main(["data", "import-music", "--src", str(tmp_path / "missing.wav"), "--out", str(tmp_path / "d")])
     assert rc != 0 and "missing.wav" in capsys.readouterr().err
+
+
+def test_probe_rows_from_excerpts_and_song_tempo(imported, tmp_path):
+    from core.audio.encoder import make_encoder
+    from core.audio.probe import _split_rows, score_rows
+    from core.eval.recorded import _excerpt_corpus, middle_excerpts, song_tempo
+
+    _, out, _ = imported
+    ex = middle_excerpts(out, "test", seconds=12.0)
+    root = _excerpt_corpus({"train": ex[:1], "test": ex[1:]}, tmp_path / "ex")
+    enc = make_encoder("librosa")
+    tr, te = _split_rows(enc, root, ("train",)), _split_rows(enc, root, ("test",))
+    res = score_rows(enc, tr, te)
+    assert 0 <= res["phase_err"] <= 0.5 and res["n_test_frames"] > 200
+    st = song_tempo(enc, ex)
+    assert st["songs"] == 2 and abs(st["within_4pct"] + st["octave"] + st["other"] - 1) < 1e-6
+    assert {r["id"] for r in st["per_song"]} == {e.id for e in ex}
+
+
+def test_fetch_and_eval_recorded_refuse_bad_input(tmp_path, capsys):
+    from core.data.music_import import fetch_packages
+    from discoforcing.cli import main
+
+    with pytest.raises(ValueError, match="unknown music package"):
+        fetch_packages(["no-such-music"], tmp_path)
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "index.json").write_text(json.dumps({"version": 1, "clips": []}))
+    rc = main(["eval", "recorded", "--data", str(tmp_path / "c")])
+    assert rc != 0 and "no recorded clips" in capsys.readouterr().err

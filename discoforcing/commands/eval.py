@@ -15,6 +15,13 @@
   vs the ground truth (``core.eval.energy.energy_profile``): where a stream's energy goes; with the emitted
   latents' spread (share of the clip's own) and roughness per block.
 
+- ``eval recorded --data RECORDED_CORPUS [--split test] [--checkpoint DIR] [--excerpt-seconds 30]
+  [--synth SYNTH_CORPUS] [--max-clips N] [--seed S] [--out results.json] [--json]``: the model streamed on
+  the held-out recorded songs (``core.eval.recorded``; 30 s from the middle of each): BAS against each
+  song's own librosa beats and against another song's (chance), the gain, hit depth, stop-on-beat, per
+  tempo band and per package, the corpus dancer on the same excerpts; with ``--synth``, the music probe
+  (VQ-PAE vs librosa) on the recorded songs against the synthesized test split.
+
 Parser layout: an optional first positional ``action`` in {run, protocol, report}, default ``run``, so
 ``discoforcing eval --pred A --gt B`` and ``discoforcing eval run --pred A --gt B`` are the same.
 """
@@ -22,7 +29,7 @@ from __future__ import annotations
 
 import argparse
 
-ACTIONS = ("run", "protocol", "report", "energy")
+ACTIONS = ("run", "protocol", "report", "energy", "recorded")
 
 
 def register(subparsers) -> None:
@@ -33,7 +40,7 @@ def register(subparsers) -> None:
     p.add_argument("action", nargs="?", choices=ACTIONS, default="run",
                    help="run (default): metrics of two folders; protocol: generate the test split with the engine "
                         "and score it; report: the full evaluation report; energy: free-running vs "
-                        "teacher-forced energy over stream time")
+                        "teacher-forced energy over stream time; recorded: the model on held-out recorded songs")
     p.add_argument("--pred", help="[run] folder of generated clips (.npz motion files or .npy (T, 22|24, 3) joints)")
     p.add_argument("--gt", help="[run] folder of ground-truth clips (same formats)")
     p.add_argument("--music", default=None,
@@ -73,6 +80,13 @@ def register(subparsers) -> None:
     g.add_argument("--seconds", type=float, default=40.0, help="[energy] seconds of each clip to stream (default 40)")
     g.add_argument("--offset", type=float, default=0.0, help="[energy] start this many seconds into each clip")
     g.add_argument("--seeds", type=int, default=2, help="[energy] streams per clip and mode (seeds seed..seed+N-1)")
+    r = p.add_argument_group("recorded")
+    r.add_argument("--excerpt-seconds", type=float, default=30.0,
+                   help="[recorded] seconds from the middle of each song (default 30)")
+    r.add_argument("--synth", default=None,
+                   help="[recorded] the synthesized corpus: also run the music probe (fit on its train split; "
+                        "scored on its test split and on the recorded songs)")
+    r.add_argument("--no-stream", action="store_true", help="[recorded] only the music probe (needs --synth)")
     p.set_defaults(func=handler)
 
 
@@ -155,6 +169,37 @@ def handler(args: argparse.Namespace) -> int:
                    "rows": {f"{r['group']}/{r['setting']}": {k: r.get(k) for k in ("fid_k", "fid_g", "bas", "fsr", "tick_ms_p50")}
                             for r in res["ablations"]["rows"]}}
         emit(summary, args.json)
+        return 0
+    if args.action == "recorded":
+        _need(args, ("data",), "recorded")
+        import json
+        from pathlib import Path
+
+        import torch
+
+        from core.eval.recorded import middle_excerpts, music_probe_recorded, recorded_eval
+
+        torch.set_num_threads(max(1, args.threads))
+        if args.no_stream and args.synth is None:
+            raise ValueError("eval recorded --no-stream needs --synth (the probe is all that is left)")
+        middle_excerpts(args.data, args.split, args.excerpt_seconds, 1)  # a clear error before the model loads
+        res = {}
+        if not args.no_stream:
+            ctl = _controls(args)
+            if args.encoder is None:
+                from core.eval.ablations import base_controls
+                from core.eval.protocol import resolve_bundle
+
+                ctl = base_controls(resolve_bundle(args.checkpoint), ctl)
+            res = recorded_eval(args.data, args.checkpoint, args.split, args.excerpt_seconds, ctl, args.seed,
+                                args.max_clips, verbose=not args.json)
+        if args.synth is not None:
+            res["music_probe"] = music_probe_recorded(args.data, args.synth, args.checkpoint, args.split,
+                                                      args.excerpt_seconds, max_songs=args.max_clips)
+        if args.out:
+            Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+            Path(args.out).write_text(json.dumps(res, indent=1, default=float) + "\n")
+        emit(res, args.json)
         return 0
     if args.action == "energy":
         _need(args, ("data",), "energy")
