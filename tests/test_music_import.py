@@ -150,6 +150,8 @@ def test_import_music_writes_a_corpus_with_licences_and_a_quality_report(importe
     assert talk["beat"] is False and "pulse" in talk["no_beat_reason"]
     assert rep["no_beat"] == ["chillpack__talk_d0"]
     assert rep["quality"]["no_beat"][0]["id"] == "chillpack__talk_d0"
+    assert rep["quality"]["no_beat"][0]["dancer_mean_speed_ms"] < 0.1
+    assert rep["quality"]["overall"]["stillness_pass"]  # the standing dancer is not a failed silence
     with np.load(out / talk["motion"]) as z:
         assert len(z["beats"]) == 0 and len(z["beat_times"]) == 0
         joints = z["joints"]

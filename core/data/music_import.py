@@ -616,7 +616,11 @@ def _clip_quality(joints: np.ndarray, beats: np.ndarray, silence: np.ndarray, co
     from core.data import quality as Q
 
     fm = Q.foot_metrics(joints, contact)
-    return {"bas": Q.bas(joints, beats) if len(beats) else None, "stillness": Q.stillness(joints, silence),
+    # Stillness compares the silences with the dancing; a song with no beat has no dancing (the
+    # dancer stands throughout), so it reports the mean joint speed instead.
+    return {"bas": Q.bas(joints, beats) if len(beats) else None,
+            "stillness": Q.stillness(joints, silence) if len(beats) else [],
+            "mean_speed_ms": round(float(Q.joint_speed(joints).mean()), 4),
             "skate_share": fm["skate_share"], "skate_share_2p5cm_0p5ms": fm["skate_share_2p5cm_0p5ms"],
             "planted_slide_max_m": fm.get("planted_slide_max_m"), "min_height_m": fm["min_height"],
             "penetration_share": fm["penetration_share"], "speed_max_ms": fm["speed_max"],
@@ -769,7 +773,8 @@ def import_music(src: Sequence[str | Path] | str | Path, out_dir: str | Path, te
     for r in ok:
         by_pkg.setdefault(r["package"], []).append(r["quality"])
         by_style.setdefault(r["entry"]["style"], []).append(r["quality"])
-    no_beat = [{"id": r["entry"]["id"], "reason": r["reason"], **r["confidence"]} for r in ok if not r["entry"]["beat"]]
+    no_beat = [{"id": r["entry"]["id"], "reason": r["reason"], "dancer_mean_speed_ms": r["quality"]["mean_speed_ms"],
+                **r["confidence"]} for r in ok if not r["entry"]["beat"]]
     splits: dict[str, int] = {}
     for e in new:
         splits[e["split"]] = splits.get(e["split"], 0) + 1
