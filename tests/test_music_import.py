@@ -129,10 +129,11 @@ def imported(tmp_path_factory):
     for pkg, songs in (("rockpack", ((11, 150, "dnb"), (12, 128, "house"))), ("chillpack", ((13, 96, "hiphop"),))):
         for seed, bpm, style in songs:
             (root / pkg).mkdir(exist_ok=True)
-            sf.write(root / pkg / f"song{seed}.wav", _track(seed, bpm, 21.0, style), SR)
-    sf.write(root / "chillpack" / "talk.wav", _speechlike(21.0, seed=3), SR)
+            sf.write(root / pkg / f"song{seed}.wav", _track(seed, bpm, 12.0, style), SR)
+    sf.write(root / "chillpack" / "talk.wav", _speechlike(12.0, seed=3), SR)
     out = root / "corpus"
-    rep = import_music([root / "rockpack", root / "chillpack"], out, test_packages=("rockpack",), seed=0)
+    rep = import_music([root / "rockpack", root / "chillpack"], out, test_packages=("rockpack",), seed=0,
+                       min_seconds=5.0)
     return root, out, rep
 
 
@@ -162,18 +163,18 @@ def test_import_music_writes_a_corpus_with_licences_and_a_quality_report(importe
     q = rep["quality"]["overall"]
     assert q["clips"] == 4 and q["bas"] > 0.5 and q["skate_share"] < 0.05
     assert set(rep["quality"]["per_package"]) == {"rockpack", "chillpack"}
-    assert split_of(find_songs([root / "rockpack"])[0], ("rockpack",)) == "test"
+    assert split_of(find_songs([root / "rockpack"], min_seconds=5.0)[0], ("rockpack",)) == "test"
 
 
 def test_import_music_refuses_to_overwrite_and_appends(imported, tmp_path):
     root, out, _ = imported
     with pytest.raises(FileExistsError, match="--append"):
-        import_music([root / "chillpack"], out, test_packages=())
+        import_music([root / "chillpack"], out, test_packages=(), min_seconds=5.0)
     base = tmp_path / "synth"
     base.mkdir()
     (base / "index.json").write_text(json.dumps({"version": 1, "source": "synth", "generator": {"name": "x"},
                                                  "clips": [{"id": "s0_t00000_d0", "split": "train"}]}))
-    rep = import_music([root / "chillpack"], base, test_packages=(), append=True, max_songs=1)
+    rep = import_music([root / "chillpack"], base, test_packages=(), append=True, max_songs=1, min_seconds=5.0)
     index = json.loads((base / "index.json").read_text())
     assert rep["clips"] == 1 and len(index["clips"]) == 2 and index["sources"] == ["recorded", "synth"]
     assert "s0_t00000_d0" in {c["id"] for c in index["clips"]}
@@ -183,9 +184,9 @@ def test_recorded_scores_own_beats_above_chance(imported):
     from core.eval.recorded import middle_excerpts, score_motion
 
     _, out, _ = imported
-    ex = middle_excerpts(out, "test", seconds=12.0)
+    ex = middle_excerpts(out, "test", seconds=9.0)
     assert [e.id for e in ex] == ["rockpack__song11_d0", "rockpack__song12_d0"]
-    assert all(e.frames == 360 and e.dancer is not None and len(e.beats) > 10 for e in ex)
+    assert all(e.frames == 270 and e.dancer is not None and len(e.beats) > 10 for e in ex)
     s = score_motion([e.dancer for e in ex], ex)
     o = s["overall"]
     assert o["songs"] == 2 and o["bas"] > o["bas_chance"] and o["gain"] > 0.1
@@ -214,12 +215,12 @@ def test_probe_rows_from_excerpts_and_song_tempo(imported, tmp_path):
     from core.eval.recorded import _excerpt_corpus, middle_excerpts, song_tempo
 
     _, out, _ = imported
-    ex = middle_excerpts(out, "test", seconds=12.0)
+    ex = middle_excerpts(out, "test", seconds=9.0)
     root = _excerpt_corpus({"train": ex[:1], "test": ex[1:]}, tmp_path / "ex")
     enc = make_encoder("librosa")
     tr, te = _split_rows(enc, root, ("train",)), _split_rows(enc, root, ("test",))
     res = score_rows(enc, tr, te)
-    assert 0 <= res["phase_err"] <= 0.5 and res["n_test_frames"] > 200
+    assert 0 <= res["phase_err"] <= 0.5 and res["n_test_frames"] > 150
     st = song_tempo(enc, ex)
     assert st["songs"] == 2 and abs(st["within_4pct"] + st["octave"] + st["other"] - 1) < 1e-6
     assert {r["id"] for r in st["per_song"]} == {e.id for e in ex}

@@ -709,7 +709,7 @@ def _summary(qs: list[dict[str, Any]]) -> dict[str, Any]:
 def import_music(src: Sequence[str | Path] | str | Path, out_dir: str | Path, test_packages: Sequence[str] = TEST_PACKAGES,
                  seed: int = 0, jobs: int = 1, append: bool = False, test_split: str = "test",
                  licence: str | None = None, max_songs: int | None = None,
-                 max_seconds: float | None = MAX_SONG_S) -> dict[str, Any]:
+                 max_seconds: float | None = MAX_SONG_S, min_seconds: float = MIN_SONG_S) -> dict[str, Any]:
     """Import recorded songs as (music, dance) corpus clips; returns the import and quality report.
 
     ``src``: files and folders (see ``find_songs``). Songs of ``test_packages`` go to the split
@@ -721,11 +721,11 @@ def import_music(src: Sequence[str | Path] | str | Path, out_dir: str | Path, te
     paths = [src] if isinstance(src, (str, Path)) else list(src)
     if not paths:
         raise ValueError("no music given (--src)")
-    songs = find_songs(paths, licence=licence)
+    songs = find_songs(paths, licence=licence, min_seconds=min_seconds)
     if max_songs is not None:
         songs = songs[:max_songs]
     if not songs:
-        raise ValueError(f"no songs found in {[str(p) for p in paths]} (audio files of at least {MIN_SONG_S:.0f} s: "
+        raise ValueError(f"no songs found in {[str(p) for p in paths]} (audio files of at least {min_seconds:g} s: "
                          f"{', '.join(AUDIO_SUFFIXES)})")
     out = Path(out_dir)
     idx_path = out / "index.json"
