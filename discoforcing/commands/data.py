@@ -70,6 +70,8 @@ def register(subparsers) -> None:
     im.add_argument("--max-songs", type=int, default=None)
     im.add_argument("--max-seconds", type=float, default=120.0,
                     help="a longer song gives its middle this many seconds (0: whole songs; default 120)")
+    im.add_argument("--min-seconds", type=float, default=20.0,
+                    help="shorter audio files are sound effects, not songs, and are left out (default 20)")
     im.add_argument("--json", action="store_true")
     im.set_defaults(func=_import_music)
 
@@ -151,7 +153,7 @@ def _import_music(args: argparse.Namespace) -> int:
         n.strip() for n in args.test_packages.split(",") if n.strip())
     rep = import_music(args.src, args.out, test_packages=test, seed=args.seed, jobs=args.jobs, append=args.append,
                        test_split=args.test_split, licence=args.licence, max_songs=args.max_songs,
-                       max_seconds=args.max_seconds or None)
+                       max_seconds=args.max_seconds or None, min_seconds=args.min_seconds)
     if args.json:
         emit(rep, True)
     else:
