@@ -2,7 +2,7 @@
 
 Where the songs come from:
 
-- ``fetch_packages(names, cache)``: permissively licensed game music from Debian, fetched by
+- ``fetch_packages(names, cache)``: freely licensed game music from Debian (GPL, CC BY-SA, BSD-like), fetched by
   name with ``apt-get download`` and unpacked with ``dpkg -x`` (no install, no root). Each
   package's ``copyright`` file gives the licence recorded on every clip made from it; songs
   kept inside a game archive (``.pk3``, a zip) are extracted to the cache.

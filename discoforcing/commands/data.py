@@ -48,7 +48,7 @@ def register(subparsers) -> None:
     d.set_defaults(func=_demo)
 
     # recorded music: Debian game-music packages and a user's own files
-    fm = sub.add_parser("fetch-music", help="fetch permissively licensed game music (Debian packages, apt-get download)")
+    fm = sub.add_parser("fetch-music", help="fetch freely licensed game music (Debian packages: GPL, CC BY-SA, BSD-like; apt-get download)")
     fm.add_argument("--cache", default=None, help="where the packages go (default ~/.cache/discoforcing/music, "
                                                    "or $DISCOFORCING_MUSIC_CACHE)")
     fm.add_argument("--packages", default=None, help="comma-separated package names (default: all known)")
