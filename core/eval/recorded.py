@@ -237,10 +237,11 @@ def song_tempo(encoder: Any, excerpts: Sequence[Excerpt], skip_seconds: float = 
 
 def music_probe_recorded(corpus_dir: str | Path, synth_corpus: str | Path, checkpoint=None, split: str = "test",
                          seconds: float = 30.0, kinds: Sequence[str] = ("vqpae", "librosa"),
-                         max_songs: int | None = None) -> dict[str, Any]:
+                         max_songs: int | None = None, train_songs: int | None = None) -> dict[str, Any]:
     """The rhythm probe of each encoder: fitted on the synthesized train split, scored on the
     synthesized test split and on the recorded ``split``; fitted on the recorded train songs
-    (their middle excerpts), scored on the recorded ``split``; and the per-song tempo readout."""
+    (their middle excerpts; at most ``train_songs``, 0 = leave this fit out), scored on the
+    recorded ``split``; and the per-song tempo readout."""
     from core.audio.encoder import make_encoder
     from core.audio.probe import _split_rows, score_rows
 
@@ -250,7 +251,7 @@ def music_probe_recorded(corpus_dir: str | Path, synth_corpus: str | Path, check
     else:
         ckpt_dir = checkpoint
     test_ex = middle_excerpts(corpus_dir, split, seconds, max_songs)
-    train_ex = middle_excerpts(corpus_dir, "train", seconds, None)
+    train_ex = middle_excerpts(corpus_dir, "train", seconds, train_songs) if train_songs != 0 else []
     out: dict[str, Any] = {"songs": len(test_ex), "train_songs": len(train_ex), "checkpoint": str(ckpt_dir)}
     with tempfile.TemporaryDirectory() as tmp:
         root = _excerpt_corpus({"train": train_ex, "test": test_ex}, Path(tmp))
@@ -258,10 +259,10 @@ def music_probe_recorded(corpus_dir: str | Path, synth_corpus: str | Path, check
             enc = make_encoder(kind, ckpt_dir if kind == "vqpae" else None)
             syn_tr = _split_rows(enc, Path(synth_corpus), ("train",))
             syn_te = _split_rows(enc, Path(synth_corpus), ("test",))
-            rec_tr = _split_rows(enc, root, ("train",))
             rec_te = _split_rows(enc, root, ("test",))
-            res = {"synth_test": score_rows(enc, syn_tr, syn_te), "recorded_fit_synth": score_rows(enc, syn_tr, rec_te),
-                   "recorded_fit_recorded": score_rows(enc, rec_tr, rec_te)}
+            res = {"synth_test": score_rows(enc, syn_tr, syn_te), "recorded_fit_synth": score_rows(enc, syn_tr, rec_te)}
+            if train_ex:
+                res["recorded_fit_recorded"] = score_rows(enc, _split_rows(enc, root, ("train",)), rec_te)
             if callable(getattr(enc, "tempo_readout", None)):
                 res["song_tempo"] = song_tempo(enc, test_ex)
             res["phase_err_ratio"] = _r(res["recorded_fit_synth"]["phase_err"] / res["synth_test"]["phase_err"])

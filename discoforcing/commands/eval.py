@@ -87,6 +87,8 @@ def register(subparsers) -> None:
                    help="[recorded] the synthesized corpus: also run the music probe (fit on its train split; "
                         "scored on its test split and on the recorded songs)")
     r.add_argument("--no-stream", action="store_true", help="[recorded] only the music probe (needs --synth)")
+    r.add_argument("--probe-train-songs", type=int, default=None,
+                   help="[recorded] fit the probe also on at most N recorded train songs (0: leave that fit out)")
     p.set_defaults(func=handler)
 
 
@@ -195,7 +197,8 @@ def handler(args: argparse.Namespace) -> int:
                                 args.max_clips, verbose=not args.json)
         if args.synth is not None:
             res["music_probe"] = music_probe_recorded(args.data, args.synth, args.checkpoint, args.split,
-                                                      args.excerpt_seconds, max_songs=args.max_clips)
+                                                      args.excerpt_seconds, max_songs=args.max_clips,
+                                                      train_songs=args.probe_train_songs)
         if args.out:
             Path(args.out).parent.mkdir(parents=True, exist_ok=True)
             Path(args.out).write_text(json.dumps(res, indent=1, default=float) + "\n")
