@@ -19,6 +19,12 @@
 - ``eval human --ref REAL [--set NAME=DIR[:SPLIT] ...] [--window-s 10] [--splits 20] [--doc docs/report/human_dance.md]
   [--json]``: distance to human dance (``core.eval.human``): FID_k / FID_g / Div of each set against the real dance
   imported by ``data import-g1moves`` (its ``train`` half), with the held-out half as the split-half floor.
+- ``eval recorded --data RECORDED_CORPUS [--split test] [--checkpoint DIR] [--excerpt-seconds 30]
+  [--synth SYNTH_CORPUS] [--max-clips N] [--seed S] [--out results.json] [--json]``: the model streamed on
+  the held-out recorded songs (``core.eval.recorded``; 30 s from the middle of each): BAS against each
+  song's own librosa beats and against another song's (chance), the gain, hit depth, stop-on-beat, per
+  tempo band and per package, the corpus dancer on the same excerpts; with ``--synth``, the music probe
+  (VQ-PAE vs librosa) on the recorded songs against the synthesized test split.
 
 Parser layout: an optional first positional ``action`` in {run, protocol, report}, default ``run``, so
 ``discoforcing eval --pred A --gt B`` and ``discoforcing eval run --pred A --gt B`` are the same.
@@ -27,7 +33,7 @@ from __future__ import annotations
 
 import argparse
 
-ACTIONS = ("run", "protocol", "report", "energy", "human")
+ACTIONS = ("run", "protocol", "report", "energy", "human", "recorded")
 
 
 def register(subparsers) -> None:
@@ -38,7 +44,7 @@ def register(subparsers) -> None:
     p.add_argument("action", nargs="?", choices=ACTIONS, default="run",
                    help="run (default): metrics of two folders; protocol: generate the test split with the engine "
                         "and score it; report: the full evaluation report; energy: free-running vs "
-                        "teacher-forced energy over stream time")
+                        "teacher-forced energy over stream time; recorded: the model on held-out recorded songs")
     p.add_argument("--pred", help="[run] folder of generated clips (.npz motion files or .npy (T, 22|24, 3) joints)")
     p.add_argument("--gt", help="[run] folder of ground-truth clips (same formats)")
     p.add_argument("--music", default=None,
@@ -92,6 +98,15 @@ def register(subparsers) -> None:
     h.add_argument("--splits", type=int, default=20, help="[human] random halvings of the real takes (default 20)")
     h.add_argument("--doc", default=None, help="[human] write the page (and its .json beside it) here")
     h.add_argument("--note", action="append", default=[], help="[human] a paragraph to add to the page (repeatable)")
+    r = p.add_argument_group("recorded")
+    r.add_argument("--excerpt-seconds", type=float, default=30.0,
+                   help="[recorded] seconds from the middle of each song (default 30)")
+    r.add_argument("--synth", default=None,
+                   help="[recorded] the synthesized corpus: also run the music probe (fit on its train split; "
+                        "scored on its test split and on the recorded songs)")
+    r.add_argument("--no-stream", action="store_true", help="[recorded] only the music probe (needs --synth)")
+    r.add_argument("--probe-train-songs", type=int, default=None,
+                   help="[recorded] fit the probe also on at most N recorded train songs (0: leave that fit out)")
     p.set_defaults(func=handler)
 
 
@@ -180,6 +195,38 @@ def handler(args: argparse.Namespace) -> int:
     if args.action == "human":
         _need(args, ("ref",), "human")
         return _human(args)
+    if args.action == "recorded":
+        _need(args, ("data",), "recorded")
+        import json
+        from pathlib import Path
+
+        import torch
+
+        from core.eval.recorded import middle_excerpts, music_probe_recorded, recorded_eval
+
+        torch.set_num_threads(max(1, args.threads))
+        if args.no_stream and args.synth is None:
+            raise ValueError("eval recorded --no-stream needs --synth (the probe is all that is left)")
+        middle_excerpts(args.data, args.split, args.excerpt_seconds, 1)  # a clear error before the model loads
+        res = {}
+        if not args.no_stream:
+            ctl = _controls(args)
+            if args.encoder is None:
+                from core.eval.ablations import base_controls
+                from core.eval.engines import resolve_bundle
+
+                ctl = base_controls(resolve_bundle(args.checkpoint), ctl)
+            res = recorded_eval(args.data, args.checkpoint, args.split, args.excerpt_seconds, ctl, args.seed,
+                                args.max_clips, verbose=not args.json)
+        if args.synth is not None:
+            res["music_probe"] = music_probe_recorded(args.data, args.synth, args.checkpoint, args.split,
+                                                      args.excerpt_seconds, max_songs=args.max_clips,
+                                                      train_songs=args.probe_train_songs)
+        if args.out:
+            Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+            Path(args.out).write_text(json.dumps(res, indent=1, default=float) + "\n")
+        emit(res, args.json)
+        return 0
     if args.action == "energy":
         _need(args, ("data",), "energy")
         import torch
