@@ -187,32 +187,6 @@ def test_event_crops_end_just_after_the_music_stops_or_restarts():
     assert ((newest < 120) | (newest >= 130)).any()
 
 
-def test_intensity_crops_carry_the_ground_truths_smoothed_joint_speed_with_their_frames():
-    import numpy as np
-    import torch
-
-    from core.data.dataset import LatentCrops, dance_intensity
-
-    T, N = 200, 16
-    z = [np.arange(T, dtype=np.float32)[:, None].repeat(2, 1)]
-    c = [np.zeros((T, 3), np.float32)]
-    e = [np.arange(T, dtype=np.float32) * 10]
-    for p_event in (0.0, 1.0):
-        zz, cc, ee = LatentCrops(z, c, N, events=[np.array([120])], p_event=p_event, intensity=e).sample(
-            32, torch.Generator().manual_seed(0))
-        assert torch.equal(ee, zz[..., 0] * 10)  # e_t travels with its own frame
-    # a still body has (about) zero intensity; a moving one the speed of its joints
-    from core.motion.rep272 import encode_272
-
-    rot = np.tile(np.eye(3, dtype=np.float32), (60, 22, 1, 1))
-    root = np.zeros((60, 3), np.float32)
-    root[:, 1] = pelvis_height(REST_OFFSETS)
-    still = encode_272(rot, root, REST_OFFSETS)
-    assert dance_intensity(still).max() < 1e-4
-    root[:, 0] = np.arange(60) * 0.01  # the whole body glides at 0.3 m/s
-    assert np.allclose(dance_intensity(encode_272(rot, root, REST_OFFSETS))[5:-5], 0.3, atol=1e-3)
-
-
 def _tiny_df(corpus, out):
     from core.train.train import train_df, train_vae
 

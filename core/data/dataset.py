@@ -4,8 +4,6 @@
 - ``FrameCrops``: random crops of normalized 272-D features (VAE training).
 - ``LatentCrops``: per clip normalized VAE latents + per-frame music features c_t, random
   crops of ``max_tokens`` (diffusion-forcing and AR training).
-- ``dance_intensity(features)``: e_t, the smoothed mean joint speed (m/s) of a clip, the
-  target an intensity-conditioned denoiser is trained on.
 - ``music_features(...)``: c_t for every clip, computed ONCE with the music encoder's
   ``encode_offline`` on the clip audio and cached to ``<cache_dir>/<encoder>-<hash>/<clip>.npy``
   where the hash covers the encoder checkpoint files (a retrained encoder never hits a stale cache).
@@ -26,7 +24,6 @@ import torch
 
 from core.audio.io import HOP, SR
 from core.motion.io import load_motion
-from core.timebase import FPS
 
 
 @dataclass
@@ -61,24 +58,6 @@ def load_corpus(data_dir: str | Path, splits: Sequence[str] | None = ("train",))
         clips.append(Clip(c.id, c.split, np.asarray(m.features, np.float32), c.audio, c.style,
                           None if m.silence is None else np.asarray(m.silence, dtype=np.int64).reshape(-1, 2)))
     return clips
-
-
-INTENSITY_SIGMA = 8.0  # frames (~0.27 s): smooths out the dip at every beat, keeps phrases
-
-
-def dance_intensity(features: np.ndarray, sigma: float = INTENSITY_SIGMA, fps: int = FPS) -> np.ndarray:
-    """Dance intensity e_t (T,), m/s: the mean over joints of the world joint speed of a clip
-    of (T, 272) features, Gaussian-smoothed over ``sigma`` frames (centred: a training target
-    may look ahead; at inference it is predicted from the music)."""
-    from scipy.ndimage import gaussian_filter1d
-
-    from core.motion.speed import mean_joint_speed
-    from core.motion.rep272 import decode_272
-
-    j = decode_272(np.asarray(features, np.float32))["joints"]
-    if len(j) < 2:
-        return np.zeros(len(j), np.float32)
-    return gaussian_filter1d(mean_joint_speed(j, fps), sigma, mode="nearest").astype(np.float32)
 
 
 class _Crops:
@@ -117,8 +96,7 @@ class FrameCrops(_Crops):
 
 
 class LatentCrops(_Crops):
-    """Crops ``(z (B, N, Dz), c (B, N, Dc))`` of normalized latents and raw music features, and
-    ``e (B, N)`` the dance intensity as a third item when ``intensity`` (per clip (T_i,)) is given.
+    """Crops ``(z (B, N, Dz), c (B, N, Dc))`` of normalized latents and raw music features.
 
     With ``events`` (per clip, frames where the music stops or restarts) and ``p_event`` > 0,
     that share of the rows is a crop whose newest token lies within ``event_span`` frames after
@@ -127,12 +105,11 @@ class LatentCrops(_Crops):
     enough that the model keeps dancing into silence."""
 
     def __init__(self, latents: list[np.ndarray], music: list[np.ndarray], length: int,
-                 events: list[np.ndarray] | None = None, p_event: float = 0.0, event_span: int = 45,
-                 intensity: list[np.ndarray] | None = None):
+                 events: list[np.ndarray] | None = None, p_event: float = 0.0, event_span: int = 45):
         pairs, evs = [], []
         for i, (z, c) in enumerate(zip(latents, music)):
-            T = min(len(z), len(c)) if intensity is None else min(len(z), len(c), len(intensity[i]))
-            pairs.append([z[:T], c[:T]] + ([] if intensity is None else [intensity[i][:T]]))
+            T = min(len(z), len(c))
+            pairs.append([z[:T], c[:T]])
             if T >= length:  # the clips _Crops keeps
                 e = np.zeros(0, np.int64) if events is None else np.asarray(events[i], np.int64)
                 evs.append(e[(e >= 0) & (e < T)])
