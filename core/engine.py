@@ -37,11 +37,11 @@ FPS = 30
 class Controls:
     """Live controls. Swapped whole; the engine reads one snapshot per tick."""
 
-    guidance: float = 1.0  # omega; swept 0.75-3 on the shipped model: only 1 re-aligns after every tempo switch (README)
-    l_ctx: int = 8
-    l_hist: int = 8
-    window: int = 10
-    steps: int = 1  # solver sub-steps per emitted token
+    guidance: float = 1.0  # omega, the guidance scale; swept 0.75-3 on the shipped model: only 1 re-aligns after every tempo switch (README)
+    l_ctx: int = 8  # l_ctx: clean context before the window
+    l_hist: int = 8  # l_hist: ramp of the re-noised distant history
+    window: int = 10  # l: tokens denoised at once (the latency in frames)
+    steps: int = 1  # solver steps per emitted token
     sampler: str = "tg"
     encoder: str = "vqpae"
     seed: int = 0
@@ -235,7 +235,7 @@ class Engine:
     @staticmethod
     def _sampler_params(ctl: Controls) -> SamplerParams:
         return SamplerParams(window=ctl.window, guidance=ctl.guidance, l_ctx=ctl.l_ctx, l_hist=ctl.l_hist,
-                             substeps=ctl.steps, sampler=ctl.sampler)
+                             steps=ctl.steps, sampler=ctl.sampler)
 
     # ------------------------------------------------------------ controls
     @property

@@ -164,7 +164,12 @@ def test_cli_features_and_probe(tmp_path, corpus, capsys):
     assert f.shape[1] == 38 and f.shape[0] == 45
     assert main(["music", "features", "--audio", str(tmp_path / "a.wav"), "--encoder", "vqpae",
                  "--out", str(out), "--json"]) == 0
-    assert np.load(out).shape[1] == 65  # the default VQ-PAE: 32 + 4 x 8 + loudness
+    assert np.load(out).shape[1] == 65  # the shipped VQ-PAE: 32 + 4 x 8 + loudness
+    from core.audio import load_audio
+    from core.model.bundle import DEFAULT_CHECKPOINT_DIR
+
+    shipped = make_encoder("vqpae", DEFAULT_CHECKPOINT_DIR).encode_offline(load_audio(tmp_path / "a.wav"))
+    assert np.array_equal(np.load(out), shipped)  # the trained encoder, not a random one
     (tmp_path / "bad.wav").write_text("hello")
     assert main(["music", "features", "--audio", str(tmp_path / "bad.wav"), "--out", str(out)]) == 2
     capsys.readouterr()

@@ -114,8 +114,8 @@ def test_window_change_keeps_one_token_per_music_frame(model):
     assert s.latency_frames == 9
 
 
-def test_substeps_keep_levels(model):
-    s = make(model, substeps=3)
+def test_several_steps_per_token_keep_levels(model):
+    s = make(model, steps=3)
     for x in music(20):
         one(s, x)
     l = s.params.window

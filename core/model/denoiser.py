@@ -14,7 +14,7 @@ modulation MLP would nearly double the cost of this small network.
 Attention is full and bidirectional within the buffer. Position: a learned embedding of the
 distance from the NEWEST token (the last one is position 0, the one before 1, ...): the buffer
 slides at every tick, so absolute indices mean nothing while "how far back" is what matters.
-Buffers may be shorter than ``max_tokens`` (start of a stream) but not longer.
+Buffers may be shorter than ``max_tokens`` (the paper's T; the start of a stream) but not longer.
 
 ``prediction="v"`` (default, the shipped model) outputs v directly. ``prediction="x0"``: the
 network outputs x0_hat and v = (x - x0_hat) / max(k, k_min) (Li & He 2025, "Back to Basics":
@@ -53,7 +53,7 @@ class DenoiserConfig:
     n_heads: int = 4
     mlp_ratio: float = 2.0
     mlp_act: str = "silu"  # "silu" | "gelu_tanh" (silu: ~8x cheaper on CPU)
-    max_tokens: int = 28  # training crop length = the longest buffer (history + window)
+    max_tokens: int = 28  # T, the paper's max length: the longest buffer (history + window), the training crop
     prediction: str = "v"  # "v" | "x0"
     k_min: float = 0.05  # clamp of k in v = (x - x0_hat) / max(k, k_min) (x0 only)
     p_uncond: float = 0.15  # training dropout of the music condition to the null token

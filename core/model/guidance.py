@@ -1,6 +1,7 @@
 """One solver step of the denoising window with temporal guidance (TG) or CFG.
 
-    v = v(x, k_mono, null) + w * [v(x_trap, k_trap, c) - v(x, k_mono, null)]
+    v_hist = v(x, k_mono, null),  v_cond = v(x_trap, k_trap, c)
+    v      = v_hist + omega * (v_cond - v_hist)          (the paper's Algorithm 1; omega = ``guidance``)
 
 TG's conditional branch sees the buffer with its clean history re-noised to the trapezoid
 levels ``k_hist`` (the window keeps its own levels); CFG keeps the clean history in both
@@ -27,7 +28,8 @@ def guided_euler_step(velocity: Velocity, x: torch.Tensor, k: torch.Tensor, c: t
                       k_hist: torch.Tensor, guidance: torch.Tensor, dt: torch.Tensor,
                       tg: bool) -> tuple[torch.Tensor, torch.Tensor]:
     """x (B, N, Dz), k (B, N), c (B, N, Dc); eps2 (B, N, Dz) the noise that re-noises the
-    history (TG only); k_hist (N,) trapezoid levels; guidance w and step dt as 0-d tensors.
+    history (TG only); k_hist (N,) trapezoid levels; the guidance scale omega and the step dt as
+    0-d tensors.
     Returns the stepped (x, k); k reaching below 1e-5 is snapped to exactly 0."""
     B = x.shape[0]
     if tg:
@@ -42,8 +44,8 @@ def guided_euler_step(velocity: Velocity, x: torch.Tensor, k: torch.Tensor, c: t
     cs = torch.cat([c, c], 0)
     null = torch.cat([torch.ones(B, dtype=torch.bool), torch.zeros(B, dtype=torch.bool)])
     v = velocity(xs, ks, cs, null)
-    v_uncond, v_cond = v[:B], v[B:]
-    v = v_uncond + guidance * (v_cond - v_uncond)
+    v_hist, v_cond = v[:B], v[B:]
+    v = v_hist + guidance * (v_cond - v_hist)
     k_next = (k - dt).clamp_min(0.0)
     k_next = torch.where(k_next < 1e-5, torch.zeros_like(k_next), k_next)
     return x - v * (k - k_next)[..., None], k_next

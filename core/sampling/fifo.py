@@ -1,14 +1,15 @@
 """The FIFO streaming sampler (DiscoForcing, Algorithm 1) with temporal guidance.
 
-A latent buffer of at most ``max_tokens`` tokens slides over the stream. Its tail is the
+A latent buffer of at most ``max_tokens`` tokens (the paper's T) slides over the stream. Its tail is the
 denoising window of ``l`` tokens whose noise levels follow the monotonic schedule
 (1/l, 2/l, ..., 1 from oldest to newest). Each tick appends one pure-noise token with the
 newest music feature, takes one solver step of size 1/l over the window (optionally split
-into ``substeps``), and emits the oldest window token, which has just reached k = 0.
+into ``steps``), and emits the oldest window token, which has just reached k = 0.
 
 Temporal guidance (TG) mixes two branches that run in one batched forward pass:
 
-    v = v(x, k_mono, null) + w * [v(x_trap, k_trap, c) - v(x, k_mono, null)]
+    v = v_hist + omega * (v_cond - v_hist),
+    v_hist = v(x, k_mono, null),  v_cond = v(x_trap, k_trap, c)
 
 where ``x_trap`` is the buffer with its distant history re-noised by the trapezoid
 schedule. Classifier-free guidance (CFG), the baseline, keeps the clean history in both
@@ -36,10 +37,10 @@ class SamplerParams:
     """Live sampler settings (a snapshot; the engine swaps it between ticks)."""
 
     window: int = 10  # l: tokens being denoised; also the latency in frames
-    guidance: float = 1.0  # w
-    l_ctx: int = 8  # clean context before the window (trapezoid schedule)
-    l_hist: int = 8  # ramp length of the noisier distant history
-    substeps: int = 1  # solver steps per emitted token (total NFE per token = window * substeps)
+    guidance: float = 1.0  # omega: the guidance scale
+    l_ctx: int = 8  # l_ctx: clean context before the window (trapezoid schedule)
+    l_hist: int = 8  # l_hist: ramp length of the noisier distant history
+    steps: int = 1  # solver steps per emitted token (network evaluations per token: window x steps)
     sampler: str = "tg"  # "tg" (temporal guidance) or "cfg"
 
 
@@ -91,7 +92,7 @@ class StreamingSampler:
             raise ValueError(f"sampler must be 'tg' or 'cfg', got {p.sampler!r}")
         if not 1 <= p.window < self.max_tokens:
             raise ValueError(f"window must be in [1, {self.max_tokens - 1}], got {p.window}")
-        if p.substeps < 1 or p.l_hist < 1 or p.l_ctx < 0:
+        if p.steps < 1 or p.l_hist < 1 or p.l_ctx < 0:
             raise ValueError(f"invalid sampler parameters: {p}")
         return p
 
@@ -149,8 +150,8 @@ class StreamingSampler:
         B = self.batch
         c_new = c_new.to(self.dtype).reshape(B, self.dc)
         self._append(self._noise(B, 1), c_new[:, None], torch.ones(B, 1, dtype=self.dtype))
-        dt = 1.0 / (p.window * p.substeps)
-        for _ in range(p.substeps):
+        dt = 1.0 / (p.window * p.steps)
+        for _ in range(p.steps):
             self._solver_step(dt)
         if not torch.isfinite(self.x).all():
             self._nan_reset()

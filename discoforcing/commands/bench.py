@@ -8,7 +8,7 @@ def register(sub) -> None:
     p = sub.add_parser("bench", help="benchmark the streaming engine (and robot) on this machine")
     p.add_argument("--seconds", type=float, default=60.0)
     p.add_argument("--checkpoint")
-    p.add_argument("--window", type=int, default=None, help="window in tokens (default: the checkpoint's)")
+    p.add_argument("--window", type=int, default=None, metavar="L", help="l: window in tokens (default: the checkpoint's)")
     p.add_argument("--sampler", choices=["tg", "cfg"], default="tg")
     p.add_argument("--encoder", choices=["vqpae", "librosa"], default="vqpae")
     p.add_argument("--long-minutes", type=float, default=0.0, help="also run a stream this long and compare tick cost at 1 min vs the end")

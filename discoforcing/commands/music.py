@@ -11,7 +11,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     f = sub.add_parser("features", help="(T, D) causal features of an audio file -> .npy")
     f.add_argument("--audio", required=True, help="audio file (WAV, FLAC, OGG, MP3)")
     f.add_argument("--encoder", choices=["librosa", "vqpae"], default="librosa")
-    f.add_argument("--checkpoint", default=None, help="VQ-PAE checkpoint dir (music.safetensors + music.json)")
+    f.add_argument("--checkpoint", default=None,
+                   help="VQ-PAE checkpoint dir (music.safetensors + music.json; default: the shipped one)")
     f.add_argument("--out", required=True, help="output .npy")
     f.add_argument("--json", action="store_true")
     f.set_defaults(func=_features)
@@ -33,7 +34,12 @@ def _features(args: argparse.Namespace) -> int:
     if args.encoder == "librosa" and args.checkpoint:
         raise ValueError("--checkpoint applies to --encoder vqpae only")
     audio = load_audio(args.audio)
-    enc = make_encoder(args.encoder, args.checkpoint)
+    ckpt = args.checkpoint
+    if args.encoder == "vqpae" and ckpt is None:
+        from core.model.bundle import DEFAULT_CHECKPOINT_DIR
+
+        ckpt = DEFAULT_CHECKPOINT_DIR
+    enc = make_encoder(args.encoder, ckpt)
     feats = enc.encode_offline(audio)
     np.save(args.out, feats)
     emit({"out": args.out, "encoder": enc.name, "frames": int(feats.shape[0]), "dim": int(feats.shape[1]),
