@@ -13,6 +13,7 @@ import torch
 from core.audio.io import HOP, SR
 from core.audio.vqpae import FPS, VQPAE, VQPAEConfig
 from core.audio.vqpae_stream import VQPAEStream
+from core.jsonfile import read_json
 
 CONFIG_NAME = "music.json"
 WEIGHTS_NAME = "music.safetensors"
@@ -41,10 +42,7 @@ def load_checkpoint(ckpt_dir: str | Path, device: str = "cpu") -> VQPAE:
     for p in (cfg_path, w_path):
         if not p.exists():
             raise FileNotFoundError(f"{p}: missing (a VQ-PAE checkpoint is {CONFIG_NAME} + {WEIGHTS_NAME})")
-    try:
-        meta = json.loads(cfg_path.read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{cfg_path}: not valid JSON ({e})") from e
+    meta = read_json(cfg_path)
     if meta.get("kind") != "vqpae" or "config" not in meta:
         raise ValueError(f"{cfg_path}: not a VQ-PAE config (kind={meta.get('kind')!r})")
     if meta.get("sr", SR) != SR or meta.get("hop", HOP) != HOP:

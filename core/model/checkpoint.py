@@ -17,6 +17,7 @@ import torch.nn as nn
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
+from core.jsonfile import read_json
 from core.retired import drop_retired
 
 VERSION = 1
@@ -104,10 +105,7 @@ def read_meta(path: str | Path) -> dict[str, Any]:
     jp = _stem(path).with_suffix(".json")
     if not jp.exists():
         raise CheckpointError(f"{jp}: no such checkpoint config")
-    try:
-        meta = json.loads(jp.read_text())
-    except json.JSONDecodeError as e:
-        raise CheckpointError(f"{jp}: not valid JSON ({e})") from e
+    meta = read_json(jp, CheckpointError)
     for key in ("kind", "version", "config"):
         if key not in meta:
             raise CheckpointError(f"{jp}: missing key '{key}'")
