@@ -38,15 +38,19 @@ test-all: $(BIN)/.installed system-deps
 # rollout fine-tune of df_vqpae -> AR baseline. About 70 minutes on a 2-core CPU (stages are
 # wall-clock budgeted; a GPU trains more steps in the same budget: add DEVICE=cuda).
 DEVICE ?= auto
+# RECORDED=1 adds recorded songs (Debian game-music packages, fetched into data/music, never
+# committed) to the corpus: the train packages join training, nexuiz-music and
+# fretsonfire-songs-muldjord are held out as split recorded_test. The shipped checkpoint was
+# trained without them (RECORDED=0), so the default keeps reproducing it.
+RECORDED ?= 0
 CKPT_FILES := vae.safetensors vae.json feature_norm.safetensors latent_norm.safetensors \
 	music.safetensors music.json df_vqpae.safetensors df_vqpae.json df_librosa.safetensors df_librosa.json \
 	ar.safetensors ar.json
 checkpoint: $(BIN)/.installed
 	$(BIN)/discoforcing data synth --out data/corpus --minutes 60 --seed 0 --jobs 2
-	# recorded songs (Debian game-music packages, cached in data/music, never committed): train packages
-	# join the corpus; nexuiz-music and fretsonfire-songs-muldjord are held out as split recorded_test
-	$(BIN)/discoforcing data fetch-music --cache data/music
-	$(BIN)/discoforcing data import-music --src data/music --out data/corpus --append --test-split recorded_test --jobs 2
+	@if [ "$(RECORDED)" = 1 ]; then \
+	  $(BIN)/discoforcing data fetch-music --cache data/music && \
+	  $(BIN)/discoforcing data import-music --src data/music --out data/corpus --append --test-split recorded_test --jobs 2; fi
 	$(BIN)/discoforcing train all --data data/corpus --out runs/default --preset default --device $(DEVICE)
 	mkdir -p assets/checkpoints/default docs/training
 	cd runs/default && cp $(CKPT_FILES) ../../assets/checkpoints/default/
