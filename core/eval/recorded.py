@@ -70,33 +70,36 @@ def middle_excerpts(corpus_dir: str | Path, split: str = "test", seconds: float 
     """The excerpts of the recorded songs of ``split`` (clips with ``source == "recorded"``;
     songs the importer found no beat in are left out: there is nothing to align to)."""
     from core.audio.io import load_audio
-    from core.data.index import read_index
+    from core.data.index import corpus_clips
     from core.data.quality import track_beats
     from core.motion.io import load_motion
 
     corpus = Path(corpus_dir)
-    clips = [c for c in read_index(corpus)["clips"]
-             if c.get("split") == split and c.get("source") == "recorded" and c.get("beat", True) and c.get("audio")]
-    clips = sorted(clips, key=lambda c: c["id"])[: max_songs or None]
+    try:
+        every = corpus_clips(corpus, None, require_audio=False)
+    except ValueError as e:  # an empty or malformed index: say what this command looked for
+        raise ValueError(f"{corpus}: no recorded clips to score ({e})") from e
+    clips = [c for c in every if c.split == split
+             and c.entry.get("source") == "recorded" and c.entry.get("beat", True) and c.audio is not None]
+    clips = sorted(clips, key=lambda c: c.id)[: max_songs or None]
     if not clips:
         raise ValueError(f"{corpus}: no recorded clips with a beat in split {split!r} "
                          "(import songs with `discoforcing data import-music`)")
     n = int(round(seconds * FPS))
     out = []
     for c in clips:
-        ap = Path(c["audio"])
-        audio = load_audio(ap if ap.is_absolute() else corpus / ap)
+        audio = load_audio(c.audio)
         T = len(audio) // HOP
         if T < n:
-            raise ValueError(f"clip {c['id']!r}: {T / FPS:.1f} s of audio, shorter than the {seconds:g} s excerpt")
+            raise ValueError(f"clip {c.id!r}: {T / FPS:.1f} s of audio, shorter than the {seconds:g} s excerpt")
         s0 = (T - n) // 2
         seg = audio[s0 * HOP:(s0 + n) * HOP].astype(np.float32)
         bpm, bt = track_beats(seg, SR)
         beats = np.unique(np.round(bt * FPS).astype(np.int64))
         beats = beats[(beats >= 0) & (beats < n)]
-        m = load_motion(corpus / c["motion"])
+        m = load_motion(c.motion)
         dancer = np.asarray(m.joints[s0:s0 + n], np.float32) if len(m.joints) >= s0 + n else None
-        out.append(Excerpt(c["id"], c.get("package", "?"), c.get("licence", "?"), seg, int(s0), beats, float(bpm),
+        out.append(Excerpt(c.id, c.entry.get("package", "?"), c.entry.get("licence", "?"), seg, int(s0), beats, float(bpm),
                            dancer))
     return out
 
