@@ -448,13 +448,17 @@ class Engine:
         """Tick whenever the playhead has passed the end of the next music frame."""
         self.priority = thread_priority() if self.realtime else "normal"
         rt = self.priority.startswith("real-time")
+        started = False
         while not self._stop.is_set():
             try:
                 due = int(self.clock.now_samples()) // HOP
                 if self.tau < due:
-                    if due - self.tau > 3 * FPS:  # fell far behind (e.g. paused debugger): skip ahead
+                    if not started:  # the clock ran while the app loaded: join the music now, no error
+                        self.tau = max(self.tau, due - 1)
+                    elif due - self.tau > 3 * FPS:  # fell far behind (e.g. paused debugger): skip ahead
                         self._error(f"engine: {due - self.tau} frames behind; skipping ahead", log_only=True)
                         self.tau = due - 1
+                    started = True
                     self.tick()
                     if rt and due - self.tau > 1:
                         # catching up at real-time priority: leave the core to others between ticks
