@@ -26,7 +26,8 @@ import numpy as np
 from studio.audio import SR, file_source, input_device_reason, is_paused, mic_source
 from studio.audio_out import open_output
 from studio.demo import DemoRunner, pick_tracks, script
-from studio.gui import PLOT_POINTS, GuiHandles, build_gui, label_to_encoder, label_to_sampler
+from studio.gui import (PLOT_POINTS, GuiHandles, add_upload, build_gui, label_to_encoder, label_to_sampler,
+                        label_to_view, md_text)
 from studio.recorder import Recorder, bvh_bytes, motion_npz_bytes, robot_npz_bytes
 from studio.robot_link import RobotLink, robot_trajectory
 from studio.scene import Stage, load_avatar, load_robot_meshes
@@ -36,6 +37,46 @@ from studio.uploads import UploadError, accept_upload, studio_dir
 
 HISTORY = 300  # frames kept for the plots (10 s at 30 Hz)
 BUDGET_MS = 1000.0 / 30.0
+TICK_WINDOW = 900  # ticks behind the tick readouts (30 s)
+SILENCE_DB = -60.0  # quieter than this (dB below full scale) is silence: nothing musical is shown
+
+
+def loudness_db(x: np.ndarray) -> float:
+    """RMS level of ``x`` in dB below full scale (a full-scale sine is -3 dB); -120 for digital silence."""
+    x = np.asarray(x, np.float32)
+    rms = float(np.sqrt(np.mean(np.square(x, dtype=np.float64)))) if x.size else 0.0
+    return 20.0 * float(np.log10(rms)) if rms > 1e-6 else -120.0
+
+
+@dataclass
+class TickStats:
+    """Engine ticks as the page reports them: a window for p50/p99 and counts since the start."""
+
+    recent: collections.deque = None  # type: ignore[assignment]
+    n: int = 0
+    over: int = 0  # ticks longer than the 33.3 ms frame
+    over2: int = 0  # ticks longer than two frames
+    skipped: int = 0  # music frames the engine skipped (frame indices that never arrived)
+    last_index: int | None = None
+
+    def __post_init__(self) -> None:
+        self.recent = collections.deque(maxlen=TICK_WINDOW)
+
+    def add(self, index: int, tick_ms: float) -> None:
+        self.recent.append(float(tick_ms))
+        self.n += 1
+        self.over += tick_ms > BUDGET_MS
+        self.over2 += tick_ms > 2 * BUDGET_MS
+        if self.last_index is not None and index > self.last_index + 1:
+            self.skipped += index - self.last_index - 1
+        self.last_index = int(index)
+
+    def summary(self) -> dict[str, float]:
+        r = np.asarray(self.recent, np.float64)
+        if not len(r):
+            return {"p50": 0.0, "p99": 0.0, "window": 0, "window_over": 0}
+        return {"p50": float(np.median(r)), "p99": float(np.percentile(r, 99)), "window": int(len(r)),
+                "window_over": int((r > BUDGET_MS).sum())}
 
 
 @dataclass(frozen=True)
@@ -54,6 +95,7 @@ class StudioConfig:
     # The engine thread asks the OS for real-time scheduling (granted to root or an rtprio
     # limit, as for audio software; otherwise it runs as before and the page says so).
     realtime: bool = True
+    view: str = "recentre"  # "recentre": both bodies on their marks; "follow": the camera follows them
 
 
 class Studio:
@@ -77,6 +119,10 @@ class Studio:
         self._robot_hist: collections.deque[tuple] = collections.deque(maxlen=PLOT_POINTS)
         self._shown: Any = None
         self._stop = threading.Event()
+        self.ticks = TickStats()
+        self._level = -120.0  # loudness of the newest frame's audio (dB below full scale)
+        self._upload_stale = False
+        self.upload_message = ""
         self.mic: Any = None
         self.current: Track | None = None
 
@@ -94,7 +140,7 @@ class Studio:
         # --- the scene
         self.server = viser.ViserServer(host=config.host, port=config.port)
         meshes, rest, robot_notes = load_robot_meshes()
-        self.stage = Stage(self.server, avatar, meshes, rest)
+        self.stage = Stage(self.server, avatar, meshes, rest, mode=config.view)
 
         # --- the GUI
         out_note = "" if self.output.available else f"{self.output.reason} — the timeline runs on the system clock and nothing is played."
@@ -106,6 +152,7 @@ class Studio:
             robot_available=self.robot.available, robot_note=robot_note,
             robot_mode=config.robot_mode if self.robot.available else "off")
         self._wire()
+        self.server.on_client_disconnect(self._on_disconnect)
         self.demo = DemoRunner(self.play_track, self.set_muted, on_done=self._demo_done)
 
         # --- go: dance to the first track with no further step
@@ -191,21 +238,51 @@ class Studio:
         try:
             track = self.tracks.add(accept_upload(name, content, self.folder / "uploads"))
         except UploadError as e:
-            self.gui.music_note.content = f"**Upload refused:** {e}"
+            self.upload_message = f"Upload refused: {e}"
+            self.gui.music_note.content = f"**Upload refused:** {md_text(e)}"
             self._error("upload", str(e))
             return None
         except Exception as e:  # never let an upload stop the music
-            self.gui.music_note.content = f"**Upload failed:** {e}"
+            self.upload_message = f"Upload failed: {e}"
+            self.gui.music_note.content = f"**Upload failed:** {md_text(e)}"
             self._error("upload", e)
             return None
         self.gui.track.options = self.tracks.labels()
-        self.gui.music_note.content = f"Uploaded **{track.name}** ({len(track.samples()) / SR:.1f} s)."
+        self.upload_message = f"Uploaded {track.name} ({len(track.samples()) / SR:.1f} s)."
+        self.gui.music_note.content = f"Uploaded **{md_text(track.name)}** ({len(track.samples()) / SR:.1f} s)."
         self.play_track(track)
         return track
 
     # ------------------------------------------------------------------ callbacks
+    def _on_upload(self, e: Any) -> None:
+        f = e.target.value
+        track = self.upload(f.name, f.content)
+        if track is None and e.client is not None:
+            e.client.add_notification("Upload refused", md_text(self.upload_message), color="red",
+                                      auto_close_seconds=10.0)
+
+    def _on_disconnect(self, _client: Any) -> None:
+        """A browser left. If it was uploading, every page (and every page that connects later:
+        viser replays its progress messages) would keep "Upload your music" disabled, waiting
+        for the rest of that file; a fresh button in the same place has no upload pending."""
+        self._upload_stale = True
+
+    def _replace_upload_button(self) -> None:
+        if getattr(self.server.gui, "_current_file_upload_states", None):
+            return  # someone is uploading now: replace it once they are done
+        old = self.gui.upload
+        with self.gui.music_folder:
+            new = add_upload(self.server.gui, order=old.order)
+        new.on_upload(self._on_upload)
+        old.remove()
+        object.__setattr__(self.gui, "upload", new)
+        self._upload_stale = False
+
     def _wire(self) -> None:
         g = self.gui
+
+        g.view.on_update(lambda _e: self.stage.set_mode(label_to_view(g.view.value)))
+        g.recentre.on_click(lambda _e: self.stage.reset_cameras())
 
         @g.track.on_update
         def _(_e) -> None:
@@ -215,13 +292,7 @@ class Studio:
                 except KeyError as e:
                     self._error("track", e)
 
-        @g.upload.on_upload
-        def _(e) -> None:
-            f = g.upload.value
-            track = self.upload(f.name, f.content)
-            if track is None and e.client is not None:
-                e.client.add_notification("Upload refused", g.music_note.content.replace("**", ""), color="red",
-                                          auto_close_seconds=10.0)
+        g.upload.on_upload(self._on_upload)
 
         @g.mic.on_update
         def _(_e) -> None:
@@ -312,10 +383,18 @@ class Studio:
     # ------------------------------------------------------------------ frames and the loop
     def _on_frame(self, frame: Any) -> None:
         """Engine thread: keep it fast."""
+        end = int(round((frame.music_time_s + 1.0 / 30.0) * SR))
+        try:  # the sound of this frame, as the model heard it (muted: silence)
+            level = loudness_db(self.program.window(end, SR // 30)) if hasattr(self.program, "window") else 0.0
+        except Exception:
+            level = 0.0
+        self._level = level
+        silent = level < SILENCE_DB or bool(self.source.controls.muted)
         self._latest = frame
         self.recorder.add(frame)
         self.robot.push(frame)
-        self._hist.append((frame.music_time_s, frame.energy, frame.beat_phase, frame.tick_ms))
+        self.ticks.add(int(frame.index), float(frame.tick_ms))
+        self._hist.append((frame.music_time_s, max(level, -60.0), 0.0 if silent else frame.beat_phase, frame.tick_ms))
 
     def _loop(self) -> None:
         next_panel = 0.0
@@ -323,7 +402,8 @@ class Studio:
             try:
                 frame = self._latest
                 if frame is not None and frame is not self._shown:
-                    self.stage.show(frame, self.robot.poses())
+                    silent = self._level < SILENCE_DB or bool(self.source.controls.muted)
+                    self.stage.show(frame, self.robot.poses(), silent=silent)
                     self._shown = frame
                     self._shown_times.append(time.monotonic())
                 # The music timeline runs on the clock, not on the engine: if the model lags
@@ -334,6 +414,9 @@ class Studio:
                 if now >= next_panel:
                     next_panel = now + 0.25
                     self._refresh_panel()
+                    if self._upload_stale:
+                        self._replace_upload_button()
+                self.stage.follow_cameras()
             except Exception as e:
                 self._error("studio loop", e)
                 time.sleep(0.2)
@@ -346,6 +429,55 @@ class Studio:
     def _set(self, handle: Any, attr: str, value: Any) -> None:
         if getattr(handle, attr) != value:
             setattr(handle, attr, value)
+
+    def readout_lines(self, f: Any, fps: float, metrics: dict[str, float]) -> list[str]:
+        """The numbers under Readouts, in plain words with units."""
+        lat = float(self.source.latency_s)
+        frames = getattr(self.source, "latency_frames", round(lat * 30))
+        delay = float(getattr(self.output, "delay_s", lat))
+        t = self.ticks.summary()
+        share = 100.0 * self.ticks.over / self.ticks.n if self.ticks.n else 0.0
+        lines = [
+            f"**Engine latency** {lat * 1e3:.0f} ms ({frames} frames; set by Window l)",
+            (f"**Sound delayed by** {delay * 1e3:.0f} ms, so what you hear matches what you see" if self.output.available
+             else "**Sound** none on this machine (no sound device)"),
+            f"**Engine tick** median {t['p50']:.1f} ms · 99th percentile {t['p99']:.1f} ms "
+            f"(last {t['window'] / 30:.0f} s; the frame is {BUDGET_MS:.1f} ms)",
+            f"**Ticks over the frame** {t['window_over']} of the last {t['window']} · "
+            f"{self.ticks.over} of {self.ticks.n} since the start ({share:.1f} %) · "
+            f"{self.ticks.skipped} music frames skipped",
+            f"**Frames shown** {fps:.0f} per second",
+        ]
+        prio = str(getattr(self.source, "priority", "") or "")
+        if prio:
+            lines.append("**Engine thread** " + ("real-time priority (audio-style scheduling)" if prio.startswith("real-time")
+                                                 else "normal priority (" + md_text(prio.partition("(")[2].rstrip(")") or prio) + ")"))
+        if f is not None:
+            if self.source.controls.muted:
+                music = "muted: the model hears silence"
+            elif self._level < SILENCE_DB:
+                music = "silence"
+            else:
+                word = "loud" if self._level > -12 else ("medium" if self._level > -24 else "quiet")
+                bpm = f" · about {f.tempo_bpm:.0f} beats per minute" if f.tempo_bpm > 0 else ""
+                music = f"{word} ({self._level:.0f} dB; 0 dB is full scale){bpm}"
+            lines.append(f"**Music** {f.music_time_s:.1f} s · {music}")
+        if metrics:
+            bits = []
+            if "ik_ms_p50" in metrics:
+                bits.append(f"retarget {metrics['ik_ms_p50']:.1f} ms per frame")
+            if metrics.get("sim_rtf"):
+                bits.append(f"simulation {metrics['sim_rtf']:.1f}× real time")
+            if "sim_delay_s" in metrics:
+                bits.append(f"{metrics['sim_delay_s'] * 1e3:.0f} ms behind the avatar")
+            if metrics.get("frames_dropped"):
+                bits.append(f"{metrics['frames_dropped']:.0f} frames dropped")
+            if bits:
+                lines.append("**G1** " + " · ".join(bits))
+        evs = list(self.events)[-4:]
+        if evs:
+            lines.append("**Events** " + " · ".join(f"{t:.1f} s {md_text(lab)}" for t, lab in evs))
+        return lines
 
     def _refresh_panel(self) -> None:
         g = self.gui
@@ -373,28 +505,9 @@ class Studio:
         lat = float(self.source.latency_s)
         if hasattr(self.output, "delay_s") and abs(self.output.delay_s - lat) > 1e-6:
             self.output.delay_s = lat  # the window knob changed the latency: keep sound on the motion
-        delay = float(getattr(self.output, "delay_s", lat))
-        ticks = [r[3] for r in hist[-90:]]
-        p50 = float(np.median(ticks)) if ticks else 0.0
-        lines = [
-            f"**Engine latency** {getattr(self.source, 'latency_frames', round(lat * 30))} frames = {lat * 1e3:.0f} ms",
-            f"**A/V delay** {delay * 1e3:.0f} ms" + ("" if self.output.available else " (no sound device)"),
-            f"**Tick** {p50:.1f} ms p50 / {BUDGET_MS:.1f} ms budget · **fps** {fps:.0f}",
-        ]
-        prio = getattr(self.source, "priority", None)
-        if prio:
-            lines.append(f"**Engine thread** {prio}")
-        if f is not None:
-            lines.append(f"**Music** {f.music_time_s:.1f} s · {f.tempo_bpm:.0f} bpm · energy {f.energy:.3f}")
-        if metrics:
-            lines.append("**G1** " + " · ".join(f"{k} {v:.3g}" for k, v in list(metrics.items())[:4]))
-        evs = list(self.events)[-4:]
-        if evs:
-            lines.append("**Events** " + " · ".join(f"{t:.1f}s {lab}" for t, lab in evs))
-        self._set(g.numbers, "content", "  \n".join(lines))
-
+        self._set(g.numbers, "content", "  \n".join(self.readout_lines(f, fps, metrics)))
         what = "live engine" if self.kind == "engine" else "recorded take"
-        music = "🎤 microphone" if self.mic is not None else (self.current.name if self.current else "—")
+        music = "🎤 microphone" if self.mic is not None else (md_text(self.current.name) if self.current else "—")
         state = "⏸ paused" if is_paused(self.clock) else ("🔇 muted" if self.source.controls.muted else "▶ playing")
         rec = " · ⏺ recording" if self.recorder.recording else ""
         self._set(g.status, "content", f"**DiscoForcing Studio** · {what} · {state} **{music}**{rec}")
@@ -404,7 +517,7 @@ class Studio:
             if e:
                 errs.append(str(e))
         errs += list(self.errors)[-6:]
-        text = "No errors." if not errs else "\n".join(f"- `{e[:300]}`" for e in errs[-8:])
+        text = "No errors." if not errs else "\n".join(f"- {md_text(' | '.join(x.strip() for x in e.splitlines() if x.strip())[:300])}" for e in errs[-8:])
         self._set(g.errors, "content", text)
 
 
@@ -433,7 +546,21 @@ def main(host: str = "127.0.0.1", port: int = 8080, checkpoint: str | None = Non
     return 0
 
 
-if __name__ == "__main__":
-    import tyro
+def cli(argv: list[str] | None = None) -> int:
+    """``python -m studio.app [--host H] [--port P] [--checkpoint DIR] [--smpl-model PATH] [--motion NPZ]``."""
+    import argparse
 
-    tyro.cli(main)
+    ap = argparse.ArgumentParser(prog="python -m studio.app", description=__doc__.splitlines()[0])
+    ap.add_argument("--host", default="127.0.0.1", help="address to bind (127.0.0.1: this machine only)")
+    ap.add_argument("--port", type=int, default=8080, help="port to try first; the next free one is taken if busy")
+    ap.add_argument("--checkpoint", default=None, help="checkpoint folder (default: the shipped one)")
+    ap.add_argument("--smpl-model", default=None, help="an SMPL model file to show instead of the default avatar")
+    ap.add_argument("--motion", default=None, help="a recorded motion .npz to play instead of live generation")
+    ap.add_argument("--open-seconds", type=float, default=None, help="stop after this many seconds")
+    a = ap.parse_args(argv)
+    return main(host=a.host, port=a.port, checkpoint=a.checkpoint, smpl_model=a.smpl_model, motion=a.motion,
+                open_seconds=a.open_seconds)
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli())

@@ -1,9 +1,12 @@
 """The 3D scene: the avatar (one skinned mesh), the G1 (one mesh node per body), a floor grid,
 and a beat ring on the floor. ``Stage.show(frame, robot_poses)`` sends one frame's changes.
 
-Both bodies stand side by side, 1.5 m apart; each is re-centred on a slowly smoothed copy of
-its own root XZ, so travel shows as a drift that returns to the mark instead of walking out of
-view. Avatar bones are sent as WORLD transforms (viser's skinned-mesh convention).
+Both bodies stand side by side, 1.5 m apart. Two ways to keep them in view (``Stage.set_mode``):
+``"recentre"``: each body is drawn around a slowly smoothed copy of its own root XZ, never more
+than ``MAX_DRIFT`` from its mark, so travel shows as a drift that returns instead of walking
+out of view; ``"follow"``: the bodies travel the floor in world coordinates and every browser's
+camera (and the floor grid) glides after them. Avatar bones are sent as WORLD transforms
+(viser's skinned-mesh convention).
 """
 from __future__ import annotations
 
@@ -20,6 +23,10 @@ from core.motion.skeleton import PARENTS, REST_OFFSETS, pelvis_height, rest_join
 
 AVATAR_X = -0.75
 ROBOT_X = 0.75
+MAX_DRIFT = 0.6  # metres a body may stray from its mark in "recentre" mode
+CAMERA_POSITION = (0.9, 1.6, 4.0)
+CAMERA_LOOK_AT = (0.55, 0.8, 0.0)
+MODES = ("recentre", "follow")
 # MuJoCo (x forward, y left, z up) -> studio world (x left, y up, z forward).
 
 
@@ -204,10 +211,12 @@ def load_robot_meshes() -> tuple[list[RobotBodyMesh], tuple[np.ndarray, np.ndarr
 
 # --------------------------------------------------------------------------- the stage
 class Recentre:
-    """A slowly smoothed copy of a root's XZ (time constant ``tau`` seconds at 30 Hz)."""
+    """A slowly smoothed copy of a root's XZ (time constant ``tau`` seconds at 30 Hz), kept
+    within ``max_drift`` metres of the root (so ``xz - centre`` is bounded however far it travels)."""
 
-    def __init__(self, tau: float = 2.0) -> None:
+    def __init__(self, tau: float = 2.0, max_drift: float = MAX_DRIFT) -> None:
         self.alpha = 1.0 - np.exp(-1.0 / (30.0 * tau))
+        self.max_drift = float(max_drift)
         self.c: np.ndarray | None = None
 
     def __call__(self, xz: np.ndarray) -> np.ndarray:
@@ -215,6 +224,10 @@ class Recentre:
         if self.c is None or np.linalg.norm(xz - self.c) > 3.0:  # a jump (new take, loop): snap
             self.c = xz.copy()
         self.c = self.c + self.alpha * (xz - self.c)
+        d = xz - self.c
+        n = float(np.linalg.norm(d))
+        if n > self.max_drift:
+            self.c = xz - d * (self.max_drift / n)
         return self.c
 
 
@@ -222,7 +235,7 @@ class Stage:
     """Everything 3D; ``show`` turns a frame (and robot body poses) into scene updates."""
 
     def __init__(self, server: Any, avatar: AvatarMesh, robot_meshes: list[RobotBodyMesh],
-                 robot_rest: tuple[np.ndarray, np.ndarray] | None) -> None:
+                 robot_rest: tuple[np.ndarray, np.ndarray] | None, mode: str = "recentre") -> None:
         import trimesh
 
         self.server = server
@@ -231,7 +244,7 @@ class Stage:
         scene.configure_fog(near=20.0, far=60.0, enabled=False)
         scene.configure_environment_map("studio", environment_intensity=0.45)
         scene.configure_default_lights(enabled=True, cast_shadow=True)
-        scene.add_grid("/floor", width=8.0, height=8.0, plane="xz", cell_size=0.5, section_size=1.0,
+        self.floor = scene.add_grid("/floor", width=8.0, height=8.0, plane="xz", cell_size=0.5, section_size=1.0,
                        cell_color=(210, 214, 222), section_color=(160, 166, 180), shadow_opacity=0.2,
                        plane_color=(246, 247, 250), plane_opacity=1.0, position=(0.0, -0.001, 0.0))
         ring = trimesh.creation.annulus(r_min=0.42, r_max=0.47, height=0.004, sections=64)
@@ -261,25 +274,97 @@ class Stage:
         self.show_ms = 0.0
         self.hold = False  # True: send nothing (a still frame for screenshots in software WebGL)
         self._robot_sent: np.ndarray | None = None
+        # "follow": the world point the camera looks at, relative to its start (smoothed root XZ)
+        self._follow = np.zeros(2)
+        self._follow_sent = np.zeros(2)
+        self._follow_root = np.zeros(2)
+        self._follow_t = 0.0
+        self.mode = "recentre"
+        self.set_mode(mode)
         # Both bodies in view, a little left of centre (the panel covers the right of the page).
-        server.initial_camera.position = (0.9, 1.5, 3.4)
-        server.initial_camera.look_at = (0.55, 0.8, 0.0)
+        server.initial_camera.position = CAMERA_POSITION
+        server.initial_camera.look_at = CAMERA_LOOK_AT
         server.initial_camera.fov = np.deg2rad(50.0)
 
-    def show(self, frame: Any, robot_poses: Any = None) -> None:
-        """One frame: avatar bones (world), robot bodies, beat ring. Only changed values are sent."""
+    # ------------------------------------------------------------------ keeping the dancers in view
+    def set_mode(self, mode: str) -> None:
+        """``"recentre"`` or ``"follow"`` (see the module docstring)."""
+        if mode not in MODES:
+            raise ValueError(f"view mode {mode!r}: expected one of {MODES}")
+        if mode == self.mode:
+            return
+        self.mode = mode
+        self._avatar_centre.c = None
+        self._robot_centre.c = None
+        self._follow = self._follow_root.copy()
+        self._follow_sent = self._follow.copy()
+        self.reset_cameras()
+
+    def view_target(self) -> np.ndarray:
+        """World XZ offset of the camera from its start (zero in "recentre" mode)."""
+        return self._follow_sent.copy() if self.mode == "follow" else np.zeros(2)
+
+    def reset_cameras(self) -> None:
+        """Every browser's camera back to the starting view (moved with the dancers in "follow")."""
+        d = self.view_target()
+        for client in self.server.get_clients().values():
+            with client.atomic():
+                client.camera.position = (CAMERA_POSITION[0] + d[0], CAMERA_POSITION[1], CAMERA_POSITION[2] + d[1])
+                client.camera.look_at = (CAMERA_LOOK_AT[0] + d[0], CAMERA_LOOK_AT[1], CAMERA_LOOK_AT[2] + d[1])
+        self._set_floor(d)
+
+    def _set_floor(self, d: np.ndarray) -> None:
+        # the grid moves in whole cells so that its lines look fixed to the floor
+        self.floor.position = (float(np.round(d[0] / 0.5) * 0.5), -0.001, float(np.round(d[1] / 0.5) * 0.5))
+
+    def follow_cameras(self, period_s: float = 0.1, tau_s: float = 1.0) -> None:
+        """In "follow" mode, glide every camera after the dancers (a few times a second): each
+        client's camera moves by the step of the smoothed root, so its own orbit is kept."""
+        if self.mode != "follow":
+            return
+        now = time.monotonic()
+        if now - self._follow_t < period_s:
+            return
+        dt = min(1.0, now - self._follow_t)
+        self._follow_t = now
+        self._follow = self._follow + (1.0 - np.exp(-dt / tau_s)) * (self._follow_root - self._follow)
+        step = self._follow - self._follow_sent
+        if float(np.abs(step).max()) < 0.005:
+            return
+        self._follow_sent = self._follow.copy()
+        for client in self.server.get_clients().values():
+            cam = client.camera
+            p, a = np.asarray(cam.position, np.float64), np.asarray(cam.look_at, np.float64)
+            with client.atomic():
+                cam.position = (p[0] + step[0], p[1], p[2] + step[1])
+                cam.look_at = (a[0] + step[0], a[1], a[2] + step[1])
+        self._set_floor(self._follow_sent)
+
+    def show(self, frame: Any, robot_poses: Any = None, silent: bool = False) -> None:
+        """One frame: avatar bones (world), robot bodies, beat ring (still when ``silent``: no
+        beat is shown without music). Only changed values are sent."""
         if self.hold:
             return
         t0 = time.perf_counter()
         G = global_rotations_np(np.asarray(frame.rotations, np.float64))
         joints = np.asarray(frame.joints, np.float64)
-        c = self._avatar_centre(joints[0, [0, 2]])
+        root = joints[0, [0, 2]]
+        if self.mode == "follow":
+            if self._avatar_centre.c is None or np.linalg.norm(root - self._avatar_centre.c) > 3.0:
+                self._follow = self._follow_sent = root.copy()  # a jump (new take): the view snaps
+                self._follow_t = 0.0
+            self._avatar_centre.c = root.copy()
+            self._follow_root = root.copy()
+            c = np.zeros(2)
+        else:
+            c = self._avatar_centre(root)
+            self._follow_root = root.copy()
         pos = joints.copy()
         pos[:, 0] += AVATAR_X - c[0]
         pos[:, 2] -= c[1]
         wxyz = mat_to_wxyz(G)
         phase = float(frame.beat_phase) % 1.0
-        pulse = float(np.exp(-5.0 * phase))
+        pulse = 0.0 if silent else float(np.exp(-5.0 * phase))
         # The G1 costs ~60 messages a frame: send it every other frame (15 Hz), and only if it moved.
         robot = self._robot_updates(robot_poses) if self.frames_shown % 2 == 0 else None
         if robot is not None and self._robot_sent is not None and np.abs(robot[0] - self._robot_sent).max() < 1e-4:
@@ -309,7 +394,7 @@ class Stage:
         if Q.shape[-1] != 4:
             Q = mat_to_wxyz(Q)
         pelvis = self.robot_nodes[0][0]
-        c = self._robot_centre(P[pelvis, [0, 2]])
+        c = np.zeros(2) if self.mode == "follow" else self._robot_centre(P[pelvis, [0, 2]])
         P[:, 0] += ROBOT_X - c[0]
         P[:, 2] -= c[1]
         return P, Q
