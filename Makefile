@@ -22,11 +22,14 @@ install: $(BIN)/.installed
 studio: $(BIN)/.installed
 	$(BIN)/discoforcing studio
 
-# Browser tests need Debian's chromium; audio needs libportaudio2 (both via apt, as root).
+# Debian packages for the browser tests (chromium), sound (libportaudio2) and the microphone
+# test's PulseAudio null sink; one apt-get call, only for what is missing.
+SYSTEM_PACKAGES := chromium libportaudio2 pulseaudio pulseaudio-utils alsa-utils libasound2-plugins
 system-deps:
-	@if ! command -v chromium >/dev/null 2>&1 || ! ldconfig -p | grep -q libportaudio; then \
-	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium libportaudio2 >/dev/null; \
-	  else echo "note: install chromium and libportaudio2 for the browser tests"; fi; fi
+	@missing=""; for p in $(SYSTEM_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	  else echo "note: install$$missing for the browser and microphone tests"; fi; fi
 
 test: $(BIN)/.installed system-deps
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
