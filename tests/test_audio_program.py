@@ -1,5 +1,6 @@
 """Sources, the program timeline (switch, mute, failures), microphone, clocks."""
 import sys
+import time
 import types
 
 import numpy as np
@@ -185,12 +186,24 @@ def test_mic_no_device(monkeypatch):
 
 
 def test_mic_on_this_machine_is_a_clear_error_or_works():
+    """Without an input device: an error that names the problem. With one: samples arrive
+    from the device within a second, and ``read`` hands out exactly what was asked."""
     try:
         mic = MicSource()
     except AudioDeviceError as e:
-        assert "no audio input device" in str(e) or "cannot" in str(e)
-    else:  # a machine with a microphone
-        mic.close()
+        msg = str(e)
+        assert "no audio input device" in msg or "cannot" in msg, msg
+        assert len(msg) > len("no audio input device"), "the error says why"
+    else:  # a machine with a microphone (or PulseAudio's null-sink monitor)
+        try:
+            t_end = time.monotonic() + 1.0
+            while mic.available() == 0 and time.monotonic() < t_end:
+                time.sleep(0.02)
+            assert mic.available() > 0, "the open input device delivered no samples in a second"
+            x = mic.read(1000)
+            assert x.shape == (1000,) and x.dtype == np.float32 and np.isfinite(x).all()
+        finally:
+            mic.close()
 
 
 def test_clocks():

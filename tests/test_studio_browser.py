@@ -2,14 +2,14 @@
 
 One studio and one page for the module: the page connects, the avatar dances, Mute stills it
 and un-mute brings it back, a slider reaches the engine, an uploaded WAV plays, a non-audio
-upload is refused on the page, and a screenshot lands in artifacts/studio.png (set
-``DF_STUDIO_DOCS_SCREENSHOT=1`` to refresh docs/studio.png too).
+upload is refused on the page (its message shown as text, not markup), a browser that leaves
+in the middle of an upload leaves the button usable for the next one, and a screenshot is
+taken (into the test's own folder: the README's pictures come from
+``python -m studio.bench --screenshot docs/studio.png``).
 """
 from __future__ import annotations
 
 import contextlib
-import os
-import shutil
 import time
 from pathlib import Path
 
@@ -40,14 +40,25 @@ def studio(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def page(studio):
+def browser():
     with playwright_sync.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        pg = browser.new_page(viewport={"width": 1200, "height": 720})
-        pg.goto(studio.url)
-        pg.wait_for_function("!document.body.innerText.includes('Connecting')", timeout=60_000)
-        yield pg
-        browser.close()
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+def open_page(browser, url):
+    pg = browser.new_page(viewport={"width": 1200, "height": 720})
+    pg.goto(url)
+    pg.wait_for_function("!document.body.innerText.includes('Connecting')", timeout=60_000)
+    return pg
+
+
+@pytest.fixture(scope="module")
+def page(studio, browser):
+    pg = open_page(browser, studio.url)
+    yield pg
+    pg.close()
 
 
 @contextlib.contextmanager
@@ -151,23 +162,60 @@ def test_non_audio_upload_is_refused_on_the_page(studio, page, tmp_path):
     assert studio.current is playing
 
 
-def test_screenshot(studio, page):
-    out = ROOT / "artifacts" / "studio.png"
-    out.parent.mkdir(exist_ok=True)
-    page.evaluate("""() => { for (const el of document.querySelectorAll('div')) {
-        const r = el.getBoundingClientRect();
-        if (r.width < 400 && (el.innerText || '').startsWith('Software WebGL rendering detected')) el.style.display = 'none';
-    } }""")
-    # Software WebGL blurs a scene that changes every frame; hold the scene still for the picture.
-    studio.stage.hold = True
+def test_refused_upload_message_is_text_not_markup(studio, page, tmp_path):
+    path = tmp_path / "song.wav"
+    path.write_text("this is a text file, not audio")
+    with panel_only(page):
+        with page.expect_file_chooser() as fc:
+            page.get_by_role("button", name="Upload your music").click()
+        fc.value.set_files(str(path))
+        page.wait_for_function("document.body.innerText.includes('could not be read as audio')", timeout=15_000)
+        text = page.inner_text("body")
+    assert "<uploaded bytes>" in text, "the message's angle brackets are shown as written"
+    assert "**" not in text
+
+
+def test_a_browser_that_leaves_mid_upload_does_not_block_the_next_upload(studio, browser, tmp_path):
+    # A big file makes a slow upload (~300 parts of 512 KB); the first browser closes while it
+    # is under way. viser replays upload progress to browsers that connect later, so without
+    # care "Upload your music" stays disabled for everyone, waiting for the rest of the file.
+    big = tmp_path / "big.wav"
+    rng = np.random.default_rng(0)
+    sf.write(big, (0.1 * rng.standard_normal(int(SR() * 1700))).astype(np.float32), SR(), subtype="FLOAT")
+    assert 140e6 < big.stat().st_size < 200 * 2**20
+    states = studio.server.gui._current_file_upload_states  # viser's in-flight uploads
+    first = open_page(browser, studio.url)
+    playing = studio.current
+    with panel_only(first):
+        with first.expect_file_chooser() as fc:
+            first.get_by_role("button", name="Upload your music").click()
+        fc.value.set_files(str(big))
+        assert wait_for(lambda: any(0 < len(st["parts"]) < st["part_count"] for st in list(states.values())),
+                        timeout=60, step=0.01), "the upload is under way"
+    first.close()
+    assert wait_for(lambda: not states, timeout=10), "the server dropped the half-sent file"
+    second = open_page(browser, studio.url)
     try:
-        time.sleep(3.0)
-        page.screenshot(path=str(out))
+        with panel_only(second):
+            button = second.get_by_role("button", name="Upload your music")
+            assert wait_for(button.is_enabled, timeout=10), "the upload button is usable after the other browser left"
+            assert studio.current is playing, "the half-sent file never played"
+            song = tmp_path / "after.wav"
+            t = np.arange(int(1.5 * SR())) / SR()
+            sf.write(song, (0.4 * np.sin(2 * np.pi * 330 * t)).astype(np.float32), SR())
+            with second.expect_file_chooser() as fc:
+                button.click()
+            fc.value.set_files(str(song))
+            assert wait_for(lambda: studio.current is not None and studio.current.name == "after", timeout=20)
     finally:
-        studio.stage.hold = False
+        second.close()
+
+
+def test_screenshot(studio, page, tmp_path):
+    from studio.bench import screenshot
+
+    out = screenshot(studio, page, tmp_path / "studio.png")
     assert out.stat().st_size > 20_000
-    if os.environ.get("DF_STUDIO_DOCS_SCREENSHOT"):
-        shutil.copy(out, ROOT / "docs" / "studio.png")
 
 
 def SR() -> int:
