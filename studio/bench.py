@@ -104,24 +104,32 @@ def loadavg() -> float:
 
 
 class TickLog:
-    """Subscribed to the engine: one row per frame, taken on the engine thread itself."""
+    """Subscribed to the engine: one row per frame, taken on the engine thread itself, into a
+    preallocated array (the log must not grow the memory it helps to measure)."""
 
-    def __init__(self) -> None:
-        self.rows: list[tuple[float, int, float, float, float, float]] = []
-        self._last: tuple[float, float] | None = None
+    COLS = ("t", "index", "tick_ms", "cpu_ms", "wait_ms", "music_s")
+
+    def __init__(self, capacity: int = 30 * 60 * 130) -> None:
+        self._a = np.full((int(capacity), 6), np.nan)
+        self.n = 0
+        self._last_wait: float | None = None
         self.tid: int | None = None
 
+    def __len__(self) -> int:
+        return self.n
+
     def __call__(self, f) -> None:
-        cpu, wait = thread_schedstat()
+        _, wait = thread_schedstat()
         if self.tid is None:
             self.tid = threading.get_native_id()
-        d_wait = wait - self._last[1] if self._last is not None else 0.0
-        self._last = (cpu, wait)
-        self.rows.append((time.monotonic(), int(f.index), float(f.tick_ms), float(f.timings.get("cpu_ms", float("nan"))),
-                          float(d_wait), float(f.music_time_s)))
+        d_wait = wait - self._last_wait if self._last_wait is not None else 0.0
+        self._last_wait = wait
+        if self.n < len(self._a):
+            self._a[self.n] = (time.monotonic(), f.index, f.tick_ms, f.timings.get("cpu_ms", np.nan), d_wait, f.music_time_s)
+            self.n += 1
 
     def array(self, t0: float = 0.0) -> np.ndarray:
-        a = np.asarray(self.rows, np.float64).reshape(-1, 6)
+        a = self._a[: self.n]
         return a[a[:, 0] >= t0]
 
 
@@ -212,9 +220,11 @@ class ScriptedUser:
     """What a person does, in a loop: switch track, mute and un-mute, record and download,
     upload a song (every third round), flip the camera mode and back (every fourth).
 
-    The page's 3D canvas must be hidden while it runs (``panel_only``): software WebGL at
-    1400x1000 on two busy cores stalls the page's main thread for seconds to minutes, and
-    every click with it. The scene is still sent to the page and taken in by it."""
+    The page's 3D canvas is hidden while it runs: software WebGL at 1400x1000 on two busy
+    cores stalls the page's main thread for seconds to minutes. The scene is still sent to
+    the page and taken in by it. Clicks are dispatched as DOM events (what a click does in
+    the page, without Playwright's wait for the page to paint, which a starved renderer may
+    not do for minutes); the song goes straight into the button's file input."""
 
     def __init__(self, studio, page, folder: Path) -> None:
         self.studio, self.page, self.folder = studio, page, folder
@@ -244,8 +254,9 @@ class ScriptedUser:
     def switch_track(self) -> None:
         pg, st = self.page, self.studio
         before = st.current.label if st.current else None
-        pg.get_by_role("combobox").first.click()
+        pg.get_by_role("combobox").first.dispatch_event("click")
         opts = pg.get_by_role("option")
+        opts.first.wait_for(state="attached")
         n = opts.count()
         target = None
         for i in range(n):
@@ -256,32 +267,33 @@ class ScriptedUser:
                     break
         if target is None:
             raise RuntimeError(f"no other track to switch to among {n} options")
-        pg.get_by_role("option", name=target, exact=True).click()
+        pg.get_by_role("option", name=target, exact=True).dispatch_event("click")
         self._wait(lambda: st.current is not None and st.current.label == target, 10, f"track {target!r} plays")
 
     def mute_and_back(self) -> None:
         pg, st = self.page, self.studio
-        pg.get_by_label("Mute").click()
+        pg.get_by_label("Mute").dispatch_event("click")
         self._wait(lambda: st.source.controls.muted, 10, "muted")
         time.sleep(3.0)
-        pg.get_by_label("Mute").click()
+        pg.get_by_label("Mute").dispatch_event("click")
         self._wait(lambda: not st.source.controls.muted, 10, "un-muted")
 
     def record_and_download(self) -> None:
         pg, st = self.page, self.studio
         say = lambda m: print(f"  record: {m}", flush=True) if os.environ.get("DF_SOAK_DEBUG") else None  # noqa: E731
-        pg.get_by_role("button", name="Record", exact=True).click()
+        rec = pg.get_by_role("button", name="Record", exact=True).element_handle()  # relabelled "Stop recording"
+        rec.dispatch_event("click")
         say("clicked")
-        self._wait(lambda: st.recorder.recording, 10, "recording")
+        self._wait(lambda: st.recorder.recording, 30, "recording")
         time.sleep(5.0)
-        pg.get_by_role("button", name="Stop recording").click()
+        rec.dispatch_event("click")
         say("stop clicked")
-        self._wait(lambda: not st.recorder.recording, 10, "stopped")
+        self._wait(lambda: not st.recorder.recording, 30, "stopped")
         btn = pg.get_by_role("button", name="Download motion .npz")
-        self._wait(btn.is_enabled, 10, "download enabled")
+        self._wait(btn.is_enabled, 60, "download enabled")
         say("enabled")
-        with pg.expect_download(timeout=30_000) as dl:
-            btn.click()
+        with pg.expect_download(timeout=60_000) as dl:
+            btn.dispatch_event("click")
         say("downloading")
         p = dl.value.path()
         say("downloaded")
@@ -291,16 +303,15 @@ class ScriptedUser:
     def upload(self) -> None:
         pg, st = self.page, self.studio
         n = len(st.tracks.all())
-        with pg.expect_file_chooser(timeout=15_000) as fc:
-            pg.get_by_role("button", name="Upload your music").click()
-        fc.value.set_files(str(self.song))
+        # the button's own file input (what the button's click opens)
+        pg.locator("input[type=file]").first.set_input_files(str(self.song))
         self._wait(lambda: len(st.tracks.all()) > n and st.current is not None and st.current.uploaded, 30, "upload plays")
 
     def flip_view(self) -> None:
         st = self.studio
         for label in ("Camera follows the dancers", "Keep both on their marks"):
-            self.page.get_by_role("combobox").nth(3).click()
-            self.page.get_by_role("option", name=label, exact=True).click()
+            self.page.get_by_role("combobox").nth(3).dispatch_event("click")
+            self.page.get_by_role("option", name=label, exact=True).dispatch_event("click")
             want = "follow" if "follows" in label else "recentre"
             self._wait(lambda: st.stage.mode == want, 10, f"view {want}")
             time.sleep(2.0)
@@ -362,7 +373,7 @@ def soak(minutes: float, out: Path | None = None, screenshot_after: Path | None 
                     kids = descendants(os.getpid())
                     mem.append({"t_min": round((time.monotonic() - t_start) / 60.0, 3), "studio_rss_mb": round(rss_mb(), 1),
                                 "browser_rss_mb": round(float(np.nansum([rss_mb(k) for k in kids])), 1),
-                                "load1": loadavg(), "ticks": len(log.rows)})
+                                "load1": loadavg(), "ticks": len(log)})
                     print(json.dumps(mem[-1]), flush=True)
                     stop.wait(sample_s)
 

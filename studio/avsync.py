@@ -1,0 +1,191 @@
+"""Is what you hear in step with what you see? (``python -m studio.avsync``)
+
+The studio delays its sound by the engine's latency so that the avatar moves with what is
+heard. This measures the result end to end, through a real audio stack and a real page:
+
+1. a private PulseAudio server (``studio.pulse``) is the sound card; the studio plays into
+   its null sink ``studio_out`` and ``parec`` records that sink's monitor, every chunk
+   stamped with the wall clock on arrival (so each recorded sample has a capture time);
+2. one headless Chromium page is connected; a hook on its WebSocket worker stamps, on the
+   page's main thread, each avatar pose it receives (wall clock, ``performance.timeOrigin
+   + performance.now()``);
+3. the studio's own log says which frame each sent pose was (the pelvis orientation is
+   matched to the frame that produced it) and so which music time it shows;
+4. the recording is matched against the studio's own audio timeline (cross-correlation of
+   one-second stretches): that gives the wall time at which each timeline sample was heard.
+
+The offset of frame ``k`` is (time the page received the pose of music time ``k/30``) minus
+(time the sound of music time ``k/30`` came out of the sink): positive means the picture is
+late. It is measured on one track and again after a track switch.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from studio.audio import HOP, SR
+
+HOOK = """
+(() => {
+  const W = window.Worker;
+  window.__poses = [];
+  window.Worker = class extends W {
+    constructor(...args) {
+      super(...args);
+      this.addEventListener('message', (ev) => {
+        const d = ev.data;
+        if (!d || d.type !== 'message_batch') return;
+        const t = performance.timeOrigin + performance.now();
+        for (const m of d.messages) {
+          if (m.type === 'SetBoneOrientationMessage' && m.name === '/avatar' && m.bone_index === 0) {
+            window.__poses.push([t, m.wxyz[0], m.wxyz[1], m.wxyz[2], m.wxyz[3]]);
+          }
+        }
+      });
+    }
+  };
+})();
+"""
+
+
+def heard_times(rec: np.ndarray, rec_t0: float, timeline: np.ndarray, timeline_start: int,
+                win_s: float = 1.0, step_s: float = 1.0) -> np.ndarray:
+    """Rows (timeline sample, wall time it was heard, match quality) for one-second stretches
+    of ``timeline`` found in ``rec`` (normalised cross-correlation by FFT)."""
+    from scipy.signal import fftconvolve
+
+    out = []
+    w, st = int(win_s * SR), int(step_s * SR)
+    rec = np.asarray(rec, np.float64)
+    r2 = np.concatenate([[0.0], np.cumsum(rec**2)])
+    for a in range(0, len(timeline) - w, st):
+        y = np.asarray(timeline[a:a + w], np.float64)
+        if np.sqrt(np.mean(y**2)) < 1e-3:
+            continue  # silence cannot be located
+        c = fftconvolve(rec, y[::-1], mode="valid")
+        energy = np.sqrt(np.maximum(r2[w:] - r2[:-w], 1e-12)) * np.linalg.norm(y)
+        q = c / energy
+        i = int(np.argmax(q))
+        out.append((timeline_start + a, rec_t0 + i / SR, float(q[i])))
+    return np.asarray(out, np.float64).reshape(-1, 3)
+
+
+def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, switch_to: int = 1) -> dict:
+    """Run the measurement (see the module docstring); returns offsets in ms per phase."""
+    import sys as _sys
+
+    from playwright.sync_api import sync_playwright
+
+    from studio.app import Studio, StudioConfig
+    from studio.bench import ARGS, CHROMIUM, _free_port, open_page
+    from studio.pulse import PulseNullSinks
+
+    folder = Path(folder or tempfile.mkdtemp(prefix="studio-avsync-"))
+    pa = PulseNullSinks(folder / "pulse").start()
+    sd = _sys.modules.get("sounddevice")
+    if sd is not None:  # PortAudio lists devices when it starts: restart it to see this server
+        sd._terminate()
+        sd._initialize()
+    studio = None
+    try:
+        studio = Studio(StudioConfig(port=_free_port(), sound=True, folder=folder / "studio"))
+        if not studio.output.available:
+            raise RuntimeError(f"the studio found no sound output in the PulseAudio server ({studio.output.reason})")
+        tracks = studio.tracks.all()
+        studio.play_track(tracks[track % len(tracks)])
+        sent: list[tuple[int, np.ndarray]] = []
+        show = studio.stage.show
+
+        def logged_show(frame, robot_poses=None, silent=False):
+            show(frame, robot_poses, silent=silent)
+            if studio.stage.last_wxyzs is not None:
+                sent.append((int(frame.index), np.asarray(studio.stage.last_wxyzs[0], np.float64).copy()))
+
+        studio.stage.show = logged_show
+        phases = []
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            ctx = browser.new_context(viewport={"width": 1200, "height": 720})
+            ctx.add_init_script(HOOK)
+            page = ctx.new_page()
+            page.goto(studio.url)
+            page.wait_for_function("!document.body.innerText.includes('Connecting')", timeout=120_000)
+            page.add_style_tag(content="canvas { display: none !important; }")  # keep the page's thread free
+            time.sleep(2.0)
+            rec = pa.recorder(rate=SR)
+            clock_start = int(studio.clock.now_samples())
+            time.sleep(seconds)
+            phases.append(("first track", time.time()))
+            studio.play_track(tracks[switch_to % len(tracks)])
+            t_switch = time.time()
+            time.sleep(seconds)
+            phases.append(("after a switch", time.time()))
+            x, rec_t0 = rec.stop()
+            clock_end = int(studio.clock.now_samples())
+            timeline = studio.program.read(clock_start, clock_end - clock_start)
+            poses = np.asarray(page.evaluate("() => window.__poses"), np.float64).reshape(-1, 5)
+            browser.close()
+        lat = float(studio.source.latency_s)
+        delay = float(getattr(studio.output, "delay_s", 0.0))
+        out_lat = float(getattr(studio.output, "device_latency_s", float("nan")))
+    finally:
+        if studio is not None:
+            studio.close()
+        pa.stop()
+
+    heard = heard_times(x, rec_t0, timeline, clock_start)
+    good = heard[heard[:, 2] > 0.6]
+    if len(good) < 3:
+        raise RuntimeError(f"the recording did not match the studio's audio (best match {heard[:, 2].max() if len(heard) else 0:.2f})")
+    # heard wall time as a function of timeline sample: piecewise linear through the matches
+    idx = np.array([k for k, _ in sent], np.int64)
+    W = np.stack([w for _, w in sent]) if sent else np.zeros((0, 4))
+    rows = []
+    for t_ms, *q in poses:
+        d = np.abs(W - np.asarray(q)).sum(1)
+        j = int(np.argmin(d))
+        if d[j] > 1e-4:
+            continue
+        k = int(idx[j])
+        s = k * HOP
+        if not (good[0, 0] <= s <= good[-1, 0]):
+            continue
+        rows.append((t_ms / 1e3, k, t_ms / 1e3 - float(np.interp(s, good[:, 0], good[:, 1]))))
+    rows_a = np.asarray(rows, np.float64).reshape(-1, 3)
+    res: dict = {"engine_latency_ms": lat * 1e3, "sound_delay_ms": delay * 1e3,
+                 "device_latency_ms": out_lat * 1e3, "matched_stretches": int(len(good)),
+                 "poses_received": int(len(poses)), "poses_matched": int(len(rows_a))}
+    start = -np.inf
+    for (name, t_end), t_from in zip(phases, (-np.inf, t_switch + 2.0)):
+        sel = rows_a[(rows_a[:, 0] > max(start, t_from)) & (rows_a[:, 0] <= t_end)]
+        start = t_end
+        if len(sel):
+            off = sel[:, 2] * 1e3
+            res[name] = {"offset_ms_median": float(np.median(off)), "offset_ms_p10": float(np.percentile(off, 10)),
+                         "offset_ms_p90": float(np.percentile(off, 90)), "frames": int(len(sel))}
+    # how steady the heard timeline is: residual of a straight line through the matches
+    if len(good) >= 3:
+        fit = np.polyfit(good[:, 0] / SR, good[:, 1], 1)
+        res["heard_rate"] = float(fit[0])
+        res["heard_residual_ms_max"] = float(np.abs(np.polyval(fit, good[:, 0] / SR) - good[:, 1]).max() * 1e3)
+    return res
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m studio.avsync", description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=12.0, help="seconds on each track")
+    ap.add_argument("--json", action="store_true", help="print JSON only")
+    a = ap.parse_args(argv)
+    res = measure(a.seconds)
+    print(json.dumps(res, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
