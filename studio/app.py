@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from studio.audio import SR, file_source, input_device_reason, is_paused, mic_source
+from studio.audio import HOP, SR, file_source, input_device_reason, is_paused, mic_source
 from studio.audio_out import open_output
 from studio.demo import DemoRunner, pick_tracks, script
 from studio.gui import (PLOT_POINTS, GuiHandles, add_upload, build_gui, label_to_encoder, label_to_sampler,
@@ -120,6 +120,7 @@ class Studio:
         self._shown: Any = None
         self._stop = threading.Event()
         self.ticks = TickStats()
+        self._music_time = 0.0  # music time (s, on the timeline) of the newest frame
         self._level = -120.0  # loudness of the newest frame's audio (dB below full scale)
         self._upload_stale = False
         self.upload_message = ""
@@ -383,7 +384,16 @@ class Studio:
     # ------------------------------------------------------------------ frames and the loop
     def _on_frame(self, frame: Any) -> None:
         """Engine thread: keep it fast."""
-        end = int(round((frame.music_time_s + 1.0 / 30.0) * SR))
+        # The music frame this frame dances to. The engine's own ``music_time_s`` counts frames
+        # from the stream's start, not from the timeline's (the start-up catch-up, a skip ahead):
+        # the tick that emits a frame consumed music frame tau, ``latency_frames`` after its own.
+        tau = getattr(self.source, "tau", None)
+        if tau is not None:
+            music_frame = int(tau) - 1 - int(getattr(self.source, "latency_frames", 0))
+        else:
+            music_frame = int(round(frame.music_time_s * 30))
+        self._music_time = music_frame / 30.0
+        end = (music_frame + 1) * HOP
         try:  # the sound of this frame, as the model heard it (muted: silence)
             level = loudness_db(self.program.window(end, SR // 30)) if hasattr(self.program, "window") else 0.0
         except Exception:
@@ -393,8 +403,8 @@ class Studio:
         self._latest = frame
         self.recorder.add(frame)
         self.robot.push(frame)
-        self.ticks.add(int(frame.index), float(frame.tick_ms))
-        self._hist.append((frame.music_time_s, max(level, -60.0), 0.0 if silent else frame.beat_phase, frame.tick_ms))
+        self.ticks.add(music_frame, float(frame.tick_ms))
+        self._hist.append((self._music_time, max(level, -60.0), 0.0 if silent else frame.beat_phase, frame.tick_ms))
 
     def _loop(self) -> None:
         next_panel = 0.0
@@ -461,7 +471,7 @@ class Studio:
                 word = "loud" if self._level > -12 else ("medium" if self._level > -24 else "quiet")
                 bpm = f" · about {f.tempo_bpm:.0f} beats per minute" if f.tempo_bpm > 0 else ""
                 music = f"{word} ({self._level:.0f} dB; 0 dB is full scale){bpm}"
-            lines.append(f"**Music** {f.music_time_s:.1f} s · {music}")
+            lines.append(f"**Music** {self._music_time:.1f} s · {music}")
         if metrics:
             bits = []
             if "ik_ms_p50" in metrics:

@@ -42,11 +42,17 @@ class SoundDeviceOutput:
 
     available = True
 
-    def __init__(self, program: Any, clock: Any, delay_s: float = 0.0, volume: float = 1.0, blocksize: int = 512) -> None:
+    def __init__(self, program: Any, clock: Any, delay_s: float = 0.0, volume: float = 1.0, blocksize: int = 512,
+                 compensate_device: bool = True) -> None:
         import sounddevice as sd
 
         self.program, self.clock = program, clock
         self.delay_s, self.volume = float(delay_s), float(volume)
+        # The device plays what the callback writes some time later (its buffers): that time,
+        # from PortAudio's own timestamps, is taken off the delay so the sound is HEARD, not
+        # written, ``delay_s`` behind the playhead.
+        self.compensate_device = bool(compensate_device)
+        self.device_latency_s = 0.0
         self.reason = ""
         self.last_error: str | None = None
         self._cursor: int | None = None
@@ -59,7 +65,11 @@ class SoundDeviceOutput:
                 outdata[:] = 0
                 self._cursor = None
                 return
-            target = int(self.clock.now_samples() - self.delay_s * SR)
+            lat = float(t.outputBufferDacTime - t.currentTime) if t is not None else 0.0
+            if 0.0 <= lat < 2.0:
+                self.device_latency_s = lat if self.device_latency_s == 0.0 else 0.95 * self.device_latency_s + 0.05 * lat
+            ahead = self.device_latency_s if self.compensate_device else 0.0
+            target = int(self.clock.now_samples() - (self.delay_s - ahead) * SR)
             if self._cursor is None or abs(self._cursor - target) > 0.08 * SR:
                 self._cursor = target
             x = np.asarray(self.program.read(self._cursor, frames), dtype=np.float32)

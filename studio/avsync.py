@@ -76,7 +76,8 @@ def heard_times(rec: np.ndarray, rec_t0: float, timeline: np.ndarray, timeline_s
     return np.asarray(out, np.float64).reshape(-1, 3)
 
 
-def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, switch_to: int = 1) -> dict:
+def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, switch_to: int = 1,
+            compensate_device: bool = True) -> dict:
     """Run the measurement (see the module docstring); returns offsets in ms per phase."""
     import sys as _sys
 
@@ -97,6 +98,7 @@ def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, s
         studio = Studio(StudioConfig(port=_free_port(), sound=True, folder=folder / "studio"))
         if not studio.output.available:
             raise RuntimeError(f"the studio found no sound output in the PulseAudio server ({studio.output.reason})")
+        studio.output.compensate_device = bool(compensate_device)
         tracks = studio.tracks.all()
         studio.play_track(tracks[track % len(tracks)])
         sent: list[tuple[int, np.ndarray]] = []
@@ -108,6 +110,9 @@ def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, s
                 sent.append((int(frame.index), np.asarray(studio.stage.last_wxyzs[0], np.float64).copy()))
 
         studio.stage.show = logged_show
+        eng = studio.source
+        music_frame: dict[int, int] = {}  # frame index -> the music frame it dances to (see Studio._on_frame)
+        eng.subscribe(lambda f: music_frame.__setitem__(int(f.index), int(eng.tau) - 1 - int(eng.latency_frames)))
         phases = []
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
@@ -152,7 +157,9 @@ def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, s
         j = int(np.argmin(d))
         if d[j] > 1e-4:
             continue
-        k = int(idx[j])
+        k = music_frame.get(int(idx[j]))
+        if k is None:
+            continue
         s = k * HOP
         if not (good[0, 0] <= s <= good[-1, 0]):
             continue
@@ -180,9 +187,12 @@ def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, s
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m studio.avsync", description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=12.0, help="seconds on each track")
-    ap.add_argument("--json", action="store_true", help="print JSON only")
+    ap.add_argument("--json", action="store_true", help="(kept for symmetry: the output is always JSON)")
+    ap.add_argument("--no-device-compensation", action="store_true",
+                    help="do not take the sound device's own buffering off the delay (the old behaviour)")
     a = ap.parse_args(argv)
-    res = measure(a.seconds)
+    res = measure(a.seconds, compensate_device=not a.no_device_compensation)
+    res["device_compensation"] = not a.no_device_compensation
     print(json.dumps(res, indent=1))
     return 0
 

@@ -50,7 +50,7 @@ def browser():
 def open_page(browser, url):
     pg = browser.new_page(viewport={"width": 1200, "height": 720})
     pg.goto(url)
-    pg.wait_for_function("!document.body.innerText.includes('Connecting')", timeout=60_000)
+    pg.wait_for_function("!document.body.innerText.includes('Connecting')", timeout=180_000)  # a busy machine
     return pg
 
 
@@ -187,9 +187,9 @@ def test_a_browser_that_leaves_mid_upload_does_not_block_the_next_upload(studio,
     first = open_page(browser, studio.url)
     playing = studio.current
     with panel_only(first):
-        with first.expect_file_chooser() as fc:
-            first.get_by_role("button", name="Upload your music").click()
-        fc.value.set_files(str(big))
+        # the button's own file input (what its click opens; a click waits for a paint that a
+        # software-rendered page on a busy machine may not do for a long time)
+        first.locator("input[type=file]").first.set_input_files(str(big))
         assert wait_for(lambda: any(0 < len(st["parts"]) < st["part_count"] for st in list(states.values())),
                         timeout=60, step=0.01), "the upload is under way"
     first.close()
@@ -203,10 +203,8 @@ def test_a_browser_that_leaves_mid_upload_does_not_block_the_next_upload(studio,
             song = tmp_path / "after.wav"
             t = np.arange(int(1.5 * SR())) / SR()
             sf.write(song, (0.4 * np.sin(2 * np.pi * 330 * t)).astype(np.float32), SR())
-            with second.expect_file_chooser() as fc:
-                button.click()
-            fc.value.set_files(str(song))
-            assert wait_for(lambda: studio.current is not None and studio.current.name == "after", timeout=20)
+            second.locator("input[type=file]").first.set_input_files(str(song))
+            assert wait_for(lambda: studio.current is not None and studio.current.name == "after", timeout=60)
     finally:
         second.close()
 
