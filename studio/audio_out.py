@@ -53,6 +53,8 @@ class SoundDeviceOutput:
         # written, ``delay_s`` behind the playhead.
         self.compensate_device = bool(compensate_device)
         self.device_latency_s = 0.0
+        self.priority: str | None = None  # the scheduling PortAudio's callback thread got
+        self.underruns = 0
         self.reason = ""
         self.last_error: str | None = None
         self._cursor: int | None = None
@@ -60,6 +62,15 @@ class SoundDeviceOutput:
         self._stream = sd.OutputStream(samplerate=SR, channels=1, dtype="float32", blocksize=blocksize, callback=self._cb)
 
     def _cb(self, outdata, frames, t, status) -> None:  # sounddevice thread: never raise
+        if self.priority is None:  # first call, on PortAudio's own thread: ask for audio scheduling
+            try:
+                from core.engine import thread_priority
+
+                self.priority = thread_priority(11)
+            except Exception as e:
+                self.priority = f"normal ({e})"
+        if status and status.output_underflow:
+            self.underruns += 1
         try:
             if is_paused(self.clock):
                 outdata[:] = 0

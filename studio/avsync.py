@@ -55,9 +55,11 @@ HOOK = """
 
 
 def heard_times(rec: np.ndarray, rec_t0: float, timeline: np.ndarray, timeline_start: int,
-                win_s: float = 1.0, step_s: float = 1.0) -> np.ndarray:
+                expect, search_s: float = 0.4, win_s: float = 1.0, step_s: float = 0.5) -> np.ndarray:
     """Rows (timeline sample, wall time it was heard, match quality) for one-second stretches
-    of ``timeline`` found in ``rec`` (normalised cross-correlation by FFT)."""
+    of ``timeline`` found in ``rec`` (normalised cross-correlation by FFT), each searched
+    within ``search_s`` of ``expect(sample)`` (its wall time by the clock plus the delay):
+    music repeats bar by bar, so an unbounded search finds the wrong bar."""
     from scipy.signal import fftconvolve
 
     out = []
@@ -68,11 +70,16 @@ def heard_times(rec: np.ndarray, rec_t0: float, timeline: np.ndarray, timeline_s
         y = np.asarray(timeline[a:a + w], np.float64)
         if np.sqrt(np.mean(y**2)) < 1e-3:
             continue  # silence cannot be located
-        c = fftconvolve(rec, y[::-1], mode="valid")
-        energy = np.sqrt(np.maximum(r2[w:] - r2[:-w], 1e-12)) * np.linalg.norm(y)
-        q = c / energy
+        centre = int(round((expect(timeline_start + a) - rec_t0) * SR))
+        lo, hi = max(0, centre - int(search_s * SR)), min(len(rec) - w, centre + int(search_s * SR))
+        if hi <= lo:
+            continue
+        seg = rec[lo:hi + w]
+        c = fftconvolve(seg, y[::-1], mode="valid")
+        energy = np.sqrt(np.maximum(r2[lo + w:hi + w + 1] - r2[lo:hi + 1], 1e-12)) * np.linalg.norm(y)
+        q = c[: len(energy)] / energy[: len(c)]
         i = int(np.argmax(q))
-        out.append((timeline_start + a, rec_t0 + i / SR, float(q[i])))
+        out.append((timeline_start + a, rec_t0 + (lo + i) / SR, float(q[i])))
     return np.asarray(out, np.float64).reshape(-1, 3)
 
 
@@ -125,6 +132,7 @@ def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, s
             time.sleep(2.0)
             rec = pa.recorder(rate=SR)
             clock_start = int(studio.clock.now_samples())
+            wall_start = time.time()
             time.sleep(seconds)
             phases.append(("first track", time.time()))
             studio.play_track(tracks[switch_to % len(tracks)])
@@ -133,18 +141,26 @@ def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, s
             phases.append(("after a switch", time.time()))
             x, rec_t0 = rec.stop()
             clock_end = int(studio.clock.now_samples())
+            wall_end = time.time()
             timeline = studio.program.read(clock_start, clock_end - clock_start)
             poses = np.asarray(page.evaluate("() => window.__poses"), np.float64).reshape(-1, 5)
             browser.close()
         lat = float(studio.source.latency_s)
         delay = float(getattr(studio.output, "delay_s", 0.0))
         out_lat = float(getattr(studio.output, "device_latency_s", float("nan")))
+        underruns = int(getattr(studio.output, "underruns", -1))
+        out_prio = getattr(studio.output, "priority", None)
     finally:
         if studio is not None:
             studio.close()
         pa.stop()
 
-    heard = heard_times(x, rec_t0, timeline, clock_start)
+    rate = (wall_end - wall_start) / max(1, clock_end - clock_start)  # wall seconds per clock sample
+
+    def expect(sample: int) -> float:  # when the sound of ``sample`` should come out: clock + delay
+        return wall_start + (sample - clock_start) * rate + delay - (out_lat if compensate_device else 0.0)
+
+    heard = heard_times(x, rec_t0, timeline, clock_start, expect)
     good = heard[heard[:, 2] > 0.6]
     if len(good) < 3:
         raise RuntimeError(f"the recording did not match the studio's audio (best match {heard[:, 2].max() if len(heard) else 0:.2f})")
@@ -166,7 +182,8 @@ def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, s
         rows.append((t_ms / 1e3, k, t_ms / 1e3 - float(np.interp(s, good[:, 0], good[:, 1]))))
     rows_a = np.asarray(rows, np.float64).reshape(-1, 3)
     res: dict = {"engine_latency_ms": lat * 1e3, "sound_delay_ms": delay * 1e3,
-                 "device_latency_ms": out_lat * 1e3, "matched_stretches": int(len(good)),
+                 "device_latency_ms": out_lat * 1e3, "output_underruns": underruns, "output_thread": out_prio,
+                 "matched_stretches": int(len(good)), "stretches": int(len(heard)),
                  "poses_received": int(len(poses)), "poses_matched": int(len(rows_a))}
     start = -np.inf
     for (name, t_end), t_from in zip(phases, (-np.inf, t_switch + 2.0)):

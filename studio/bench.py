@@ -445,8 +445,8 @@ def first_look(path: str | Path) -> Path:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
             page = open_page(browser, studio.url)
-            time.sleep(4.0)
-            out = screenshot(studio, page, path)
+            time.sleep(15.0)  # the scene fades in; software WebGL on a busy machine takes a while
+            out = screenshot(studio, page, path, settle_s=8.0)
             browser.close()
     finally:
         studio.close()

@@ -50,7 +50,7 @@ def browser():
 def open_page(browser, url):
     pg = browser.new_page(viewport={"width": 1200, "height": 720})
     pg.goto(url)
-    pg.wait_for_function("!document.body.innerText.includes('Connecting')", timeout=180_000)  # a busy machine
+    pg.wait_for_function("!document.body.innerText.includes('Connecting')", timeout=300_000)  # a busy machine
     return pg
 
 
