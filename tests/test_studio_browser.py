@@ -51,6 +51,7 @@ def open_page(browser, url):
     pg = browser.new_page(viewport={"width": 1200, "height": 720})
     pg.goto(url)
     pg.wait_for_function("!document.body.innerText.includes('Connecting')", timeout=300_000)  # a busy machine
+    pg.wait_for_function("document.body.innerText.includes('DiscoForcing Studio')", timeout=300_000)  # the panel is in
     return pg
 
 
@@ -189,7 +190,7 @@ def test_a_browser_that_leaves_mid_upload_does_not_block_the_next_upload(studio,
     with panel_only(first):
         # the button's own file input (what its click opens; a click waits for a paint that a
         # software-rendered page on a busy machine may not do for a long time)
-        first.locator("input[type=file]").first.set_input_files(str(big))
+        first.locator("input[type=file]").first.set_input_files(str(big), timeout=300_000)
         assert wait_for(lambda: any(0 < len(st["parts"]) < st["part_count"] for st in list(states.values())),
                         timeout=60, step=0.01), "the upload is under way"
     first.close()
@@ -203,7 +204,7 @@ def test_a_browser_that_leaves_mid_upload_does_not_block_the_next_upload(studio,
             song = tmp_path / "after.wav"
             t = np.arange(int(1.5 * SR())) / SR()
             sf.write(song, (0.4 * np.sin(2 * np.pi * 330 * t)).astype(np.float32), SR())
-            second.locator("input[type=file]").first.set_input_files(str(song))
+            second.locator("input[type=file]").first.set_input_files(str(song), timeout=300_000)
             assert wait_for(lambda: studio.current is not None and studio.current.name == "after", timeout=60)
     finally:
         second.close()
