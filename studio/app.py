@@ -30,7 +30,7 @@ from studio.demo import DemoRunner, pick_tracks, script
 from studio.gui import (PLOT_POINTS, GuiHandles, add_upload, build_gui, label_to_encoder, label_to_sampler,
                         label_to_view, md_text)
 from studio.recorder import Recorder, bvh_bytes, motion_npz_bytes, robot_npz_bytes
-from studio.robot_link import RobotLink, robot_trajectory
+from studio.robot_link import RobotLink, reference_for, robot_trajectory
 from studio.scene import Stage, load_avatar, load_robot_meshes
 from studio.source import open_source
 from studio.tracks import Track, TrackList, demo_tracks
@@ -137,7 +137,8 @@ class Studio:
         self.output = open_output(self.program, self.clock, delay_s=float(self.source.latency_s), volume=0.8,
                                   enable=config.sound)
         self.recorder = Recorder()
-        self.robot = RobotLink(config.robot_mode)
+        # an imported real-dance clip (data import-g1moves) brings its own G1 reference: play that
+        self.robot = RobotLink(config.robot_mode, reference=reference_for(config.motion))
 
         # --- the scene
         self.server = viser.ViserServer(host=config.host, port=config.port)

@@ -123,8 +123,6 @@ def reference_for(motion_path: Any) -> Any:
     """The G1 reference imported beside a body clip (``robot.reference.reference_beside``), or None."""
     if motion_path is None:
         return None
-    try:
-        from robot.reference import reference_beside
-    except ImportError:
-        return None
+    from robot.reference import reference_beside
+
     return reference_beside(motion_path)
