@@ -6,6 +6,20 @@ from pathlib import Path
 from core.eval.report_tables import fmt, long_horizon_table, metrics_table, responsiveness_table
 
 
+# Sections measured by their own commands, each on its own page (they need data this report
+# does not read: the imported real dance, the recorded songs, the G1 in physics).
+RELATED = [
+    "## Beyond the synthesized test split", "",
+    "- **Distance to human dance** (FID_k / FID_g / Div against the G1 Moves captures, with their split-half floor): "
+    "[`human_dance.md`](human_dance.md), made by `discoforcing eval human`.",
+    "- **Recorded music** (BAS against each held-out song's own beats and another song's, per tempo band and package; "
+    "the music probe on recorded songs): [`../experiments/recorded_music.md`](../experiments/recorded_music.md), "
+    "made by `discoforcing eval recorded`.",
+    "- **The G1** on the corpus, the model's dance and real human dance in physics: [`../robot/README.md`](../robot/README.md).",
+    "",
+]
+
+
 def controls_lines(res: dict) -> list[str]:
     """The stream's controls and model in the paper's names (ω, l, l_ctx, l_hist, T, the schedules)."""
     c, m = res.get("controls") or {}, res.get("model") or {}
@@ -137,6 +151,7 @@ def write_readme(res: dict, out: Path) -> Path:
     if warn:
         lines += ["## Warnings from the metrics", ""] + [f"- {w}" for w in warn[:30]] + [""]
     lines += ["All numbers, per-trial values and curves: [`results.json`](results.json).", ""]
+    lines += RELATED
     path = out / "README.md"
     path.write_text("\n".join(lines))
     return path
