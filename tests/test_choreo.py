@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from core.data import moves as mv
-from core.data.choreo import Annotations, choreograph, choreograph_file, random_dancer
+from core.data.choreo import Annotations, choreograph, random_dancer
+from core.data.music_import import choreograph_file
 from core.data.quality import bas, foot_metrics, stillness
 from core.data.synth import FPS, SR, spec_from_plan, synthesize_track
 

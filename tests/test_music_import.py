@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from core.data.music_import import (MIN_SONG_S, annotate, find_songs, import_music, licence_of, load_song,
-                                    split_of)
+from core.data.music_analysis import annotate
+from core.data.music_import import import_music, split_of
 from core.data.quality import beat_fmeasure
+from core.data.songs import MIN_SONG_S, find_songs, licence_of, load_song
 from core.data.synth import SR, spec_from_plan, synthesize_track
 
 DEP5 = """Format: https://www.debian.org/doc/packaging-manuals/copyright-format/1.0/
@@ -114,7 +115,7 @@ def test_annotate_finds_the_beat_of_music_and_none_in_noise_or_speech():
 
 
 def test_style_from_hearing():
-    from core.data.choreo import style_from_hearing
+    from core.data.music_analysis import style_from_hearing
 
     assert style_from_hearing(0.0, 0.8, 3.0) == "ballad"  # no beat: calm
     assert style_from_hearing(124.0, 0.2, 1.2) == "ballad"  # a quiet passage
@@ -227,7 +228,7 @@ def test_probe_rows_from_excerpts_and_song_tempo(imported, tmp_path):
 
 
 def test_fetch_and_eval_recorded_refuse_bad_input(tmp_path, capsys):
-    from core.data.music_import import fetch_packages
+    from core.data.songs import fetch_packages
     from discoforcing.cli import main
 
     with pytest.raises(ValueError, match="unknown music package"):

@@ -1,7 +1,7 @@
 """The choreographer: music annotations in, SMPL 22-joint dancing out (30 fps).
 
 Given beats, downbeats, meter, style, energy and silences (from the synthesizer's ground
-truth, or from :func:`analyze_audio` on a real track), it
+truth, or from ``core.data.music_analysis.analyze_audio`` on a recorded song), it
 
 1. turns beat times into a beat phase per frame (integer phase on each beat),
 2. picks a move from the style's move distribution every 1-2 bars, on downbeats, with the
@@ -17,14 +17,13 @@ truth, or from :func:`analyze_audio` on a real track), it
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from core.data import moves as mv
-from core.data.synth import FPS, HOP, SR, STYLE_NAMES, Track
-from core.motion.io import Motion, save_motion
+from core.data.synth import FPS, STYLE_NAMES, Track
+from core.motion.io import Motion
 from core.motion.skeleton import rest_joints, rest_offsets
 
 HALF_TIME_BPM = 135.0  # above this tempo dancers move in half time (every key still on a beat)
@@ -60,8 +59,25 @@ def random_dancer(seed: int) -> Dancer:
                   seed=int(seed))
 
 
+class BeatGrid:
+    """The beats of music annotations that hold ``beat_times`` (seconds) and ``beat_in_bar``
+    (0 on downbeats): as frame indices at FPS, and the downbeats."""
+
+    @property
+    def beats(self) -> np.ndarray:
+        return np.round(self.beat_times * FPS).astype(np.int64)
+
+    @property
+    def downbeat_times(self) -> np.ndarray:
+        return self.beat_times[self.beat_in_bar == 0]
+
+    @property
+    def downbeats(self) -> np.ndarray:
+        return np.round(self.downbeat_times * FPS).astype(np.int64)
+
+
 @dataclass
-class Annotations:
+class Annotations(BeatGrid):
     """What the choreographer needs to know about the music (frames at 30 fps)."""
 
     frames: int
@@ -74,14 +90,6 @@ class Annotations:
     tempo: np.ndarray | None = None  # (T,) bpm
     source: str = "synth"
     extra: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def beats(self) -> np.ndarray:
-        return np.round(self.beat_times * FPS).astype(np.int64)
-
-    @property
-    def downbeats(self) -> np.ndarray:
-        return np.round(self.beat_times[self.beat_in_bar == 0] * FPS).astype(np.int64)
 
     @staticmethod
     def from_track(tr: Track) -> "Annotations":
@@ -418,101 +426,3 @@ def _two_bone(hip: np.ndarray, ankle: np.ndarray, pole: np.ndarray, off_knee: np
     Gh = _frame(u, lat) @ Fu0.T
     Gk = _frame(v, lat) @ Fv0.T
     return Gh, Gk
-
-
-# --------------------------------------------------------------------------- real audio
-
-def analyze_audio(audio: np.ndarray, sr: int = SR, meter: int = 4) -> Annotations:
-    """Annotations of a real track, offline: ``core.data.music_import.annotate`` (librosa's beat
-    tracker, downbeats, sections, silences, loudness energy), with the style of each section
-    chosen from what it sounds like (``style_from_hearing``). A track without a beat gets no
-    beats (the dancer stands); ``extra`` says why."""
-    from core.data.music_import import annotate, to_annotations
-
-    y = np.asarray(audio, dtype=np.float32)
-    if y.ndim > 1:
-        y = y.mean(axis=-1) if y.shape[-1] <= 8 else y.mean(axis=0)
-    an = annotate(y, sr, meter)
-    ann = to_annotations(an)
-    ann.source = "librosa"
-    styles = [s["style"] for s in an.sections if s.get("style")]
-    ann.extra.update(bpm=an.bpm, style_guess=max(set(styles), key=styles.count) if styles else "ballad",
-                     no_beat_reason=an.reason, sections=an.sections)
-    return ann
-
-
-def style_from_hearing(bpm: float, energy: float, percussive: float) -> str:
-    """The move vocabulary for a stretch of recorded music, from what it sounds like: its tempo
-    (bpm; 0 = no beat), its loudness within the song (``energy`` 0..1) and how strongly its beats
-    stand out of the onsets (``percussive``: beat salience, ~1 for none, 2+ for a drum kit).
-    Quiet or beatless stretches get the calm vocabulary; a clear steady beat at club tempo the
-    house one; fast music dnb (danced in half time, ``HALF_TIME_BPM``)."""
-    if bpm <= 0 or bpm < 80 or (energy < 0.3 and percussive < 1.6):
-        return "ballad"
-    if bpm < 106:
-        return "hiphop" if energy >= 0.45 or percussive >= 1.6 else "reggaeton"
-    if bpm < 135:
-        return "house" if percussive >= 1.5 else "breakbeat"
-    if bpm < 150:
-        return "breakbeat"
-    return "dnb"
-
-
-def _runs(mask: np.ndarray, min_len: int) -> np.ndarray:
-    out, i, T = [], 0, len(mask)
-    while i < T:
-        if mask[i]:
-            j = i
-            while j < T and mask[j]:
-                j += 1
-            if j - i >= min_len:
-                out.append((i, j))
-            i = j
-        else:
-            i += 1
-    return np.asarray(out, dtype=np.int64).reshape(-1, 2)
-
-
-def choreograph_file(path: str | Path, out: str | Path | None = None, dancer: Dancer | int = 0,
-                     seed: int = 0) -> dict[str, Any]:
-    """Dance to a real audio file. An unreadable, too short or silent track is reported
-    (``status: "skipped"`` and a reason) and nothing is written."""
-    import soundfile as sf
-
-    path = Path(path)
-    rep: dict[str, Any] = {"path": str(path), "status": "skipped"}
-    try:
-        audio, sr = sf.read(str(path), dtype="float32", always_2d=False)
-    except Exception as e:  # noqa: BLE001 - any decoder failure means "unreadable"
-        rep["reason"] = f"unreadable audio ({type(e).__name__}: {e})"
-        return rep
-    audio = np.asarray(audio, dtype=np.float32)
-    if audio.ndim > 1:
-        audio = audio.mean(axis=1)
-    if not np.all(np.isfinite(audio)):
-        rep["reason"] = "audio contains NaN or inf"
-        return rep
-    if len(audio) < 2 * sr:
-        rep["reason"] = f"too short ({len(audio) / max(sr, 1):.2f} s < 2 s)"
-        return rep
-    if float(np.abs(audio).max()) < 1e-4:
-        rep["reason"] = "silent (peak < 1e-4)"
-        return rep
-    ann = analyze_audio(audio, sr)
-    sil_frames = int(np.sum(ann.silence[:, 1] - ann.silence[:, 0])) if len(ann.silence) else 0
-    if sil_frames > 0.9 * ann.frames:
-        rep["reason"] = "silent (more than 90% below -40 dB)"
-        return rep
-    if len(ann.beat_times) < 8:
-        why = ann.extra.get("no_beat_reason") or f"{len(ann.beat_times)} beats found"
-        rep["reason"] = f"no usable beat ({why})"
-        return rep
-    ch = choreograph(ann, dancer, seed)
-    rep.update(status="ok", frames=ann.frames, beats=len(ann.beat_times), bpm=ann.extra.get("bpm"),
-               style=ann.extra.get("style_guess"))
-    if out is not None:
-        ch.motion.meta["music"] = str(path)
-        save_motion(out, ch.motion)
-        rep["out"] = str(out)
-    rep["choreography"] = ch
-    return rep

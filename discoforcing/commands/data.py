@@ -144,7 +144,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _choreograph(args: argparse.Namespace) -> int:
-    from core.data.choreo import choreograph_file
+    from core.data.music_import import choreograph_file
 
     rep = choreograph_file(args.audio, args.out, seed=args.seed)
     rep.pop("choreography", None)
@@ -153,7 +153,7 @@ def _choreograph(args: argparse.Namespace) -> int:
 
 
 def _fetch_music(args: argparse.Namespace) -> int:
-    from core.data.music_import import DEFAULT_CACHE, PACKAGES, fetch_packages
+    from core.data.songs import DEFAULT_CACHE, PACKAGES, fetch_packages
 
     names = tuple(n.strip() for n in args.packages.split(",") if n.strip()) if args.packages else tuple(PACKAGES)
     emit(fetch_packages(names, args.cache or DEFAULT_CACHE, update=args.update), args.json)
@@ -161,7 +161,8 @@ def _fetch_music(args: argparse.Namespace) -> int:
 
 
 def _import_music(args: argparse.Namespace) -> int:
-    from core.data.music_import import TEST_PACKAGES, import_music
+    from core.data.music_import import import_music
+    from core.data.songs import TEST_PACKAGES
 
     test = TEST_PACKAGES if args.test_packages is None else tuple(
         n.strip() for n in args.test_packages.split(",") if n.strip())
