@@ -59,4 +59,4 @@ def test_no_import_runs_up(where):
 def test_the_check_sees_a_lazy_import():
     """The reader finds an import inside a function (the kind that once ran from core/data up to core/eval)."""
     f = ROOT / "core" / "data" / "dataset.py"
-    assert any(mod == "core.motion.speed" for _, mod in imported_modules(f))
+    assert any(mod == "core.data.index" for _, mod in imported_modules(f))
