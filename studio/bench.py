@@ -303,8 +303,11 @@ class ScriptedUser:
     def upload(self) -> None:
         pg, st = self.page, self.studio
         n = len(st.tracks.all())
-        # the button's own file input (what the button's click opens)
-        pg.locator("input[type=file]").first.set_input_files(str(self.song))
+        # the button's own file input (what the button's click opens); a new name each time: an
+        # input given the file it already holds fires no change, so nothing would be sent
+        song = self.song.with_name(f"my_song_{self.round}.wav")
+        song.write_bytes(self.song.read_bytes())
+        pg.locator("input[type=file]").first.set_input_files(str(song))
         self._wait(lambda: len(st.tracks.all()) > n and st.current is not None and st.current.uploaded, 30, "upload plays")
 
     def flip_view(self) -> None:
