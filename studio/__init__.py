@@ -12,5 +12,10 @@ Run it with ``discoforcing studio`` or ``python -m studio.app``. The modules, ea
 - ``gui``       the panel, built by one function returning a dataclass of handles;
 - ``uploads``   validating and storing the user's own music files;
 - ``recorder``  recording a take and exporting .npz / .bvh / the robot's 50 Hz trajectory;
-- ``demo``      the scripted music-transition demo.
+- ``demo``      the scripted music-transition demo;
+- ``readouts``  the page's numbers, status line, error list and plot series, as text and arrays;
+- ``browser``   the page in headless Chromium (Playwright): opening it, screenshots;
+- ``ticklog``   per-tick wall, CPU and run-queue wait of the engine thread, and their summary;
+- ``bench``     ``python -m studio.bench``: the tick budget with 0, 1 and 4 pages open;
+- ``soak``      an hour of one page and a scripted user (``python -m studio.bench --soak``).
 """

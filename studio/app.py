@@ -29,6 +29,8 @@ from studio.audio_out import open_output
 from studio.demo import DemoRunner, pick_tracks, script
 from studio.gui import (PLOT_POINTS, GuiHandles, add_upload, build_gui, label_to_encoder, label_to_sampler,
                         label_to_view, md_text)
+from studio.readouts import (SILENCE_DB, TickStats, error_text, loudness_db, plot_series, readout_lines,
+                             status_line)
 from studio.recorder import Recorder, bvh_bytes, motion_npz_bytes, robot_npz_bytes
 from studio.robot_link import RobotLink, reference_for, robot_trajectory
 from studio.scene import Stage, load_avatar, load_robot_meshes
@@ -37,47 +39,6 @@ from studio.tracks import Track, TrackList, demo_tracks
 from studio.uploads import UploadError, accept_upload, studio_dir
 
 HISTORY = 300  # frames kept for the plots (10 s at 30 Hz)
-BUDGET_MS = 1000.0 / FPS
-TICK_WINDOW = 900  # ticks behind the tick readouts (30 s)
-SILENCE_DB = -60.0  # quieter than this (dB below full scale) is silence: nothing musical is shown
-
-
-def loudness_db(x: np.ndarray) -> float:
-    """RMS level of ``x`` in dB below full scale (a full-scale sine is -3 dB); -120 for digital silence."""
-    x = np.asarray(x, np.float32)
-    rms = float(np.sqrt(np.mean(np.square(x, dtype=np.float64)))) if x.size else 0.0
-    return 20.0 * float(np.log10(rms)) if rms > 1e-6 else -120.0
-
-
-@dataclass
-class TickStats:
-    """Engine ticks as the page reports them: a window for p50/p99 and counts since the start."""
-
-    recent: collections.deque = None  # type: ignore[assignment]
-    n: int = 0
-    over: int = 0  # ticks longer than the 33.3 ms frame
-    over2: int = 0  # ticks longer than two frames
-    skipped: int = 0  # music frames the engine skipped (frame indices that never arrived)
-    last_index: int | None = None
-
-    def __post_init__(self) -> None:
-        self.recent = collections.deque(maxlen=TICK_WINDOW)
-
-    def add(self, index: int, tick_ms: float) -> None:
-        self.recent.append(float(tick_ms))
-        self.n += 1
-        self.over += tick_ms > BUDGET_MS
-        self.over2 += tick_ms > 2 * BUDGET_MS
-        if self.last_index is not None and index > self.last_index + 1:
-            self.skipped += index - self.last_index - 1
-        self.last_index = int(index)
-
-    def summary(self) -> dict[str, float]:
-        r = np.asarray(self.recent, np.float64)
-        if not len(r):
-            return {"p50": 0.0, "p99": 0.0, "window": 0, "window_over": 0}
-        return {"p50": float(np.median(r)), "p99": float(np.percentile(r, 99)), "window": int(len(r)),
-                "window_over": int((r > BUDGET_MS).sum())}
 
 
 @dataclass(frozen=True)
@@ -442,71 +403,23 @@ class Studio:
         if getattr(handle, attr) != value:
             setattr(handle, attr, value)
 
-    def readout_lines(self, f: Any, fps: float, metrics: dict[str, float]) -> list[str]:
-        """The numbers under Readouts, in plain words with units."""
+    def _readout_lines(self, f: Any, fps: float, metrics: dict[str, float]) -> list[str]:
+        """The numbers under Readouts (``studio.readouts.readout_lines``) for this studio now."""
         lat = float(self.source.latency_s)
-        frames = getattr(self.source, "latency_frames", round(lat * FPS))
-        delay = float(getattr(self.output, "delay_s", lat))
-        t = self.ticks.summary()
-        share = 100.0 * self.ticks.over / self.ticks.n if self.ticks.n else 0.0
-        lines = [
-            f"**Engine latency** {lat * 1e3:.0f} ms ({frames} frames; set by Window l)",
-            (f"**Sound delayed by** {delay * 1e3:.0f} ms, so what you hear matches what you see" if self.output.available
-             else "**Sound** none on this machine (no sound device)"),
-            f"**Engine tick** median {t['p50']:.1f} ms · 99th percentile {t['p99']:.1f} ms "
-            f"(last {t['window'] / FPS:.0f} s; the frame is {BUDGET_MS:.1f} ms)",
-            f"**Ticks over the frame** {t['window_over']} of the last {t['window']} · "
-            f"{self.ticks.over} of {self.ticks.n} since the start ({share:.1f} %) · "
-            f"{self.ticks.skipped} music frames skipped",
-            f"**Frames shown** {fps:.0f} per second",
-        ]
-        prio = str(getattr(self.source, "priority", "") or "")
-        if prio:
-            lines.append("**Engine thread** " + ("real-time priority (audio-style scheduling)" if prio.startswith("real-time")
-                                                 else "normal priority (" + md_text(prio.partition("(")[2].rstrip(")") or prio) + ")"))
-        if f is not None:
-            if self.source.controls.muted:
-                music = "muted: the model hears silence"
-            elif self._level < SILENCE_DB:
-                music = "silence"
-            else:
-                word = "loud" if self._level > -12 else ("medium" if self._level > -24 else "quiet")
-                bpm = f" · about {f.tempo_bpm:.0f} beats per minute" if f.tempo_bpm > 0 else ""
-                music = f"{word} ({self._level:.0f} dB; 0 dB is full scale){bpm}"
-            lines.append(f"**Music** {self._music_time:.1f} s · {music}")
-        if metrics:
-            bits = []
-            if "ik_ms_p50" in metrics:
-                bits.append(f"retarget {metrics['ik_ms_p50']:.1f} ms per frame")
-            if metrics.get("sim_rtf"):
-                bits.append(f"simulation {metrics['sim_rtf']:.1f}× real time")
-            if "sim_delay_s" in metrics:
-                bits.append(f"{metrics['sim_delay_s'] * 1e3:.0f} ms behind the avatar")
-            if metrics.get("frames_dropped"):
-                bits.append(f"{metrics['frames_dropped']:.0f} frames dropped")
-            if bits:
-                lines.append("**G1** " + " · ".join(bits))
-        evs = list(self.events)[-4:]
-        if evs:
-            lines.append("**Events** " + " · ".join(f"{t:.1f} s {md_text(lab)}" for t, lab in evs))
-        return lines
+        return readout_lines(
+            f, fps=fps, metrics=metrics, ticks=self.ticks, latency_s=lat,
+            latency_frames=getattr(self.source, "latency_frames", round(lat * FPS)),
+            sound_delay_s=float(getattr(self.output, "delay_s", lat)) if self.output.available else None,
+            priority=str(getattr(self.source, "priority", "") or ""), muted=bool(self.source.controls.muted),
+            level_db=self._level, music_time_s=self._music_time, events=self.events)
 
     def _refresh_panel(self) -> None:
         g = self.gui
-        hist = list(self._hist)
         fps = self.fps()
         metrics = self.robot.metrics()
-        if len(hist) >= 2:
-            h = np.asarray(hist, np.float64)
-            idx = np.linspace(0, len(h) - 1, min(PLOT_POINTS, len(h))).astype(int)
-            h = h[idx]
-            x = h[:, 0]
-            ev = np.zeros(len(x))
-            for t, _ in self.events:
-                if x[0] <= t <= x[-1] + 0.1:
-                    ev[int(np.argmin(np.abs(x - t)))] = 1.0
-            g.music_plot.data = (x, h[:, 1], h[:, 2], ev)
-            g.latency_plot.data = (x, h[:, 3], np.full(len(x), BUDGET_MS), np.full(len(x), fps))
+        plots = plot_series(list(self._hist), self.events, fps, PLOT_POINTS)
+        if plots is not None:
+            x, g.music_plot.data, g.latency_plot.data = plots
             sat, force = self.robot.window_metrics()
             self._robot_hist.append((x[-1], sat, force))
             rh = np.asarray(self._robot_hist)
@@ -517,20 +430,17 @@ class Studio:
         lat = float(self.source.latency_s)
         if hasattr(self.output, "delay_s") and abs(self.output.delay_s - lat) > 1e-6:
             self.output.delay_s = lat  # the window knob changed the latency: keep sound on the motion
-        self._set(g.numbers, "content", "  \n".join(self.readout_lines(f, fps, metrics)))
-        what = "live engine" if self.kind == "engine" else "recorded take"
+        self._set(g.numbers, "content", "  \n".join(self._readout_lines(f, fps, metrics)))
         music = "🎤 microphone" if self.mic is not None else (md_text(self.current.name) if self.current else "—")
-        state = "⏸ paused" if is_paused(self.clock) else ("🔇 muted" if self.source.controls.muted else "▶ playing")
-        rec = " · ⏺ recording" if self.recorder.recording else ""
-        self._set(g.status, "content", f"**DiscoForcing Studio** · {what} · {state} **{music}**{rec}")
+        self._set(g.status, "content", status_line(self.kind, music, is_paused(self.clock), bool(self.source.controls.muted),
+                                                   self.recorder.recording))
 
         errs = [str(e) for e in list(getattr(self.source, "errors", []))[-5:]]
         for e in (self.robot.last_error(), getattr(self.output, "last_error", None)):
             if e:
                 errs.append(str(e))
         errs += list(self.errors)[-6:]
-        text = "No errors." if not errs else "\n".join(f"- {md_text(' | '.join(x.strip() for x in e.splitlines() if x.strip())[:300])}" for e in errs[-8:])
-        self._set(g.errors, "content", text)
+        self._set(g.errors, "content", error_text(errs))
 
 
 def main(host: str = "127.0.0.1", port: int = 8080, checkpoint: str | None = None, smpl_model: str | None = None,

@@ -91,7 +91,7 @@ def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, s
     from playwright.sync_api import sync_playwright
 
     from studio.app import Studio, StudioConfig
-    from studio.bench import ARGS, CHROMIUM, _free_port, open_page
+    from studio.browser import ARGS, CHROMIUM, free_port, open_page
     from studio.pulse import PulseNullSinks
 
     folder = Path(folder or tempfile.mkdtemp(prefix="studio-avsync-"))
@@ -102,7 +102,7 @@ def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, s
         sd._initialize()
     studio = None
     try:
-        studio = Studio(StudioConfig(port=_free_port(), sound=True, folder=folder / "studio"))
+        studio = Studio(StudioConfig(port=free_port(), sound=True, folder=folder / "studio"))
         if not studio.output.available:
             raise RuntimeError(f"the studio found no sound output in the PulseAudio server ({studio.output.reason})")
         studio.output.compensate_device = bool(compensate_device)

@@ -18,11 +18,10 @@ import pytest
 import soundfile as sf
 from _util import free_port, wait_for
 
+from studio.browser import ARGS, CHROMIUM
+
 pytestmark = pytest.mark.browser
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", "--no-first-run"]
 ROOT = Path(__file__).resolve().parents[1]
 
 if not Path(CHROMIUM).exists():  # `make test` installs it (apt-get install chromium)
@@ -211,7 +210,7 @@ def test_a_browser_that_leaves_mid_upload_does_not_block_the_next_upload(studio,
 
 
 def test_screenshot(studio, page, tmp_path):
-    from studio.bench import screenshot
+    from studio.browser import screenshot
 
     out = screenshot(studio, page, tmp_path / "studio.png")
     assert out.stat().st_size > 20_000

@@ -16,13 +16,11 @@ import numpy as np
 import pytest
 from _util import free_port, wait_for
 
+from studio.browser import ARGS, CHROMIUM
 from studio.pulse import PulseNullSinks, missing_tools
 
 pytestmark = pytest.mark.browser
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", "--no-first-run"]
 ROOT = Path(__file__).resolve().parents[1]
 SONG = ROOT / "assets" / "demo" / "house_drop.ogg"
 

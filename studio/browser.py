@@ -1,0 +1,84 @@
+"""The studio's page in a browser: Debian's Chromium driven headless through Playwright.
+
+What the benchmark, the soak and the A/V-sync measurement share: the browser's command line,
+a free port for a studio, opening the page and waiting until it is connected, hiding the 3D
+canvas while the panel is driven, and still pictures of the page (``first_look`` is what
+``python -m studio.bench --screenshot PNG`` takes).
+"""
+from __future__ import annotations
+
+import contextlib
+import socket
+import tempfile
+import time
+from pathlib import Path
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", "--no-first-run"]
+VIEWPORT = {"width": 1400, "height": 1000}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextlib.contextmanager
+def panel_only(page):
+    """Hide the 3D canvas while driving the panel (software WebGL on 2 busy cores otherwise
+    takes seconds per input event); the scene keeps being sent."""
+    style = page.add_style_tag(content="canvas { display: none !important; }")
+    try:
+        yield
+    finally:
+        style.evaluate("e => e.remove()")
+
+
+def open_page(browser, url: str, viewport: dict = VIEWPORT):
+    page = browser.new_page(viewport=viewport, accept_downloads=True)
+    page.goto(url)
+    page.wait_for_function("!document.body.innerText.includes('Connecting')", timeout=120_000)
+    return page
+
+
+def hide_webgl_warning(page) -> None:
+    page.evaluate("""() => { for (const el of document.querySelectorAll('div')) {
+        const r = el.getBoundingClientRect();
+        if (r.width < 400 && (el.innerText || '').startsWith('Software WebGL rendering detected')) el.style.display = 'none';
+    } }""")
+
+
+def screenshot(studio, page, path: str | Path, settle_s: float = 3.0) -> Path:
+    """A still picture of the page (software WebGL blurs a scene that changes every frame,
+    so the scene is held for the shot)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    hide_webgl_warning(page)
+    studio.stage.hold = True
+    try:
+        time.sleep(settle_s)
+        page.screenshot(path=str(path))
+    finally:
+        studio.stage.hold = False
+    return path
+
+
+def first_look(path: str | Path) -> Path:
+    """The page as a first-time user sees it, 1400x1000, with the dancer in view."""
+    from playwright.sync_api import sync_playwright
+
+    from studio.app import Studio, StudioConfig
+
+    studio = Studio(StudioConfig(port=free_port(), sound=False, folder=Path(tempfile.mkdtemp(prefix="studio-shot-"))))
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            page = open_page(browser, studio.url)
+            time.sleep(15.0)  # the scene fades in; software WebGL on a busy machine takes a while
+            out = screenshot(studio, page, path, settle_s=8.0)
+            browser.close()
+    finally:
+        studio.close()
+    return out
