@@ -5,7 +5,7 @@ A short viser app in three parts, like viser's own examples:
 1. the scene (``studio.scene.Stage``): the avatar and the G1 side by side on a floor, a beat ring;
 2. the GUI (``studio.gui.build_gui``): music, live controls, robot, readouts, record, errors;
 3. the loop (``Studio._loop``): shows the newest frame, refreshes plots and numbers a few
-   times a second, and only sends what changed.
+   times a second (their text and series: ``studio.readouts``), and only sends what changed.
 
 The motion comes from ``core.engine.Engine`` (live generation) or, without a trained
 checkpoint, from ``studio.playback.MotionPlayback`` (a recorded take); the page says which.
@@ -27,11 +27,11 @@ from core.timebase import FPS
 from studio.audio import HOP, SR, file_source, input_device_reason, is_paused, mic_source
 from studio.audio_out import open_output
 from studio.demo import DemoRunner, pick_tracks, script
-from studio.gui import (PLOT_POINTS, GuiHandles, add_upload, build_gui, label_to_encoder, label_to_sampler,
-                        label_to_view, md_text)
+from studio.gui import (PLOT_POINTS, GuiHandles, build_gui, label_to_encoder, label_to_sampler, label_to_view,
+                        md_text, replace_upload)
 from studio.readouts import (SILENCE_DB, TickStats, error_text, loudness_db, plot_series, readout_lines,
                              status_line)
-from studio.recorder import Recorder, bvh_bytes, motion_npz_bytes, robot_npz_bytes
+from studio.recorder import Recorder, robot_npz_bytes, wire_take
 from studio.robot_link import RobotLink, reference_for, robot_trajectory
 from studio.scene import Stage, load_avatar, load_robot_meshes
 from studio.source import open_source
@@ -226,21 +226,8 @@ class Studio:
                                       auto_close_seconds=10.0)
 
     def _on_disconnect(self, _client: Any) -> None:
-        """A browser left. If it was uploading, every page (and every page that connects later:
-        viser replays its progress messages) would keep "Upload your music" disabled, waiting
-        for the rest of that file; a fresh button in the same place has no upload pending."""
+        """A browser left: if it was uploading, the upload button is stuck (``gui.replace_upload``)."""
         self._upload_stale = True
-
-    def _replace_upload_button(self) -> None:
-        if getattr(self.server.gui, "_current_file_upload_states", None):
-            return  # someone is uploading now: replace it once they are done
-        old = self.gui.upload
-        with self.gui.music_folder:
-            new = add_upload(self.server.gui, order=old.order)
-        new.on_upload(self._on_upload)
-        old.remove()
-        object.__setattr__(self.gui, "upload", new)
-        self._upload_stale = False
 
     def _wire(self) -> None:
         g = self.gui
@@ -308,38 +295,13 @@ class Studio:
         def _(_e) -> None:
             self.robot.set_mode(g.robot_mode.value)
 
-        @g.record.on_click
-        def _(_e) -> None:
-            if not self.recorder.recording:
-                c = self.source.controls
-                self.recorder.start({"source": self.kind, "controls": {k: getattr(c, k) for k in c.__dataclass_fields__},
-                                     "track": self.current.name if self.current else None,
-                                     "latency_s": float(self.source.latency_s)})
-                g.record.label = "Stop recording"
-                g.record_note.content = "Recording…"
-                for b in (g.download_npz, g.download_bvh, g.download_robot):
-                    b.disabled = True
-            else:
-                n = self.recorder.stop()
-                g.record.label = "Record"
-                g.record_note.content = f"Recorded {n} frames ({n / FPS:.1f} s)."
-                g.download_npz.disabled = n == 0
-                g.download_bvh.disabled = n == 0
-                g.download_robot.disabled = n == 0 or not self.robot.available
+        wire_take(g, self.recorder, self._take_meta, robot_take=lambda m: robot_npz_bytes(robot_trajectory(m, self.robot.mode)),
+                  robot_available=self.robot.available, on_error=self._error)
 
-        def download(e: Any, name: str, make: Any) -> None:
-            try:
-                data = make()
-            except Exception as ex:
-                self._error(f"export {name}", ex)
-                g.record_note.content = f"**Export failed:** {ex}"
-                return
-            if e.client is not None:
-                e.client.send_file_download(name, data, save_immediately=True)
-
-        g.download_npz.on_click(lambda e: download(e, "take.npz", lambda: motion_npz_bytes(self.recorder.motion())))
-        g.download_bvh.on_click(lambda e: download(e, "take.bvh", lambda: bvh_bytes(self.recorder.motion())))
-        g.download_robot.on_click(lambda e: download(e, "take_g1_50hz.npz", lambda: robot_npz_bytes(robot_trajectory(self.recorder.motion(), self.robot.mode))))
+    def _take_meta(self) -> dict[str, Any]:
+        c = self.source.controls
+        return {"source": self.kind, "controls": {k: getattr(c, k) for k in c.__dataclass_fields__},
+                "track": self.current.name if self.current else None, "latency_s": float(self.source.latency_s)}
 
     def _demo_done(self) -> None:
         self.gui.demo.label = "Play music transition demo"
@@ -387,8 +349,8 @@ class Studio:
                 if now >= next_panel:
                     next_panel = now + 0.25
                     self._refresh_panel()
-                    if self._upload_stale:
-                        self._replace_upload_button()
+                    if self._upload_stale and replace_upload(self.server, self.gui, self._on_upload):
+                        self._upload_stale = False
                 self.stage.follow_cameras()
             except Exception as e:
                 self._error("studio loop", e)

@@ -91,7 +91,7 @@ def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, s
     from playwright.sync_api import sync_playwright
 
     from studio.app import Studio, StudioConfig
-    from studio.browser import ARGS, CHROMIUM, free_port, open_page
+    from studio.browser import ARGS, CHROMIUM, free_port
     from studio.pulse import PulseNullSinks
 
     folder = Path(folder or tempfile.mkdtemp(prefix="studio-avsync-"))

@@ -120,9 +120,26 @@ def empty_series(n: int = 2, points: int = PLOT_POINTS) -> tuple[np.ndarray, ...
 
 
 def add_upload(gui: Any, order: float | None = None) -> Any:
-    """The upload button (also used to replace it: see ``Studio._on_disconnect``)."""
+    """The upload button (also used to replace it: see ``replace_upload``)."""
     return gui.add_upload_button("Upload your music", icon="upload", mime_type="audio/*", color="indigo",
                                  hint=HINTS["upload"], order=order)
+
+
+def replace_upload(server: Any, handles: "GuiHandles", on_upload: Any) -> bool:
+    """A fresh upload button in the old one's place; False (nothing done) while someone uploads.
+
+    For after a browser left: if it was uploading, every page (and every page that connects
+    later: viser replays its progress messages) would keep the button disabled, waiting for the
+    rest of that file; a new button has no upload pending."""
+    if getattr(server.gui, "_current_file_upload_states", None):
+        return False  # someone is uploading now: replace it once they are done
+    old = handles.upload
+    with handles.music_folder:
+        new = add_upload(server.gui, order=old.order)
+    new.on_upload(on_upload)
+    old.remove()
+    object.__setattr__(handles, "upload", new)
+    return True
 
 
 def build_gui(server: Any, controls: Any, ranges: dict, track_labels: tuple[str, ...], *, mic_reason: str,

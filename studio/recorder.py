@@ -1,15 +1,17 @@
-"""Record a take from the frame stream and export it: motion ``.npz``, ``.bvh``, robot ``.npz``."""
+"""Record a take from the frame stream and export it: motion ``.npz``, ``.bvh``, robot ``.npz``;
+``wire_take`` connects the page's Record and download buttons to a ``Recorder``."""
 from __future__ import annotations
 
 import io
 import tempfile
 import threading
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from core.motion.io import Motion, save_motion
+from core.timebase import FPS
 
 
 class Recorder:
@@ -95,3 +97,41 @@ def robot_npz_bytes(traj: dict[str, Any]) -> bytes:
     buf = io.BytesIO()
     np.savez(buf, qpos=qpos, joint_names=names, fps=np.asarray(50))
     return buf.getvalue()
+
+
+def wire_take(g: Any, recorder: Recorder, meta: Callable[[], dict[str, Any]], *, robot_take: Callable[[Motion], bytes],
+              robot_available: bool, on_error: Callable[[str, BaseException], None]) -> None:
+    """The page's Record button and the three downloads (``g``: ``studio.gui.GuiHandles``).
+
+    ``meta()`` is what the take records about itself when it starts; ``robot_take`` turns the
+    take into the robot's .npz; ``on_error(where, exception)`` reports a failed export."""
+
+    @g.record.on_click
+    def _(_e) -> None:
+        if not recorder.recording:
+            recorder.start(meta())
+            g.record.label = "Stop recording"
+            g.record_note.content = "Recording…"
+            for b in (g.download_npz, g.download_bvh, g.download_robot):
+                b.disabled = True
+        else:
+            n = recorder.stop()
+            g.record.label = "Record"
+            g.record_note.content = f"Recorded {n} frames ({n / FPS:.1f} s)."
+            g.download_npz.disabled = n == 0
+            g.download_bvh.disabled = n == 0
+            g.download_robot.disabled = n == 0 or not robot_available
+
+    def download(e: Any, name: str, make: Callable[[Motion], bytes]) -> None:
+        try:
+            data = make(recorder.motion())
+        except Exception as ex:
+            on_error(f"export {name}", ex)
+            g.record_note.content = f"**Export failed:** {ex}"
+            return
+        if e.client is not None:
+            e.client.send_file_download(name, data, save_immediately=True)
+
+    g.download_npz.on_click(lambda e: download(e, "take.npz", motion_npz_bytes))
+    g.download_bvh.on_click(lambda e: download(e, "take.bvh", bvh_bytes))
+    g.download_robot.on_click(lambda e: download(e, "take_g1_50hz.npz", robot_take))
