@@ -30,6 +30,18 @@ OUT_SINK = "studio_out"
 MIC_SINK = "mic_in"
 
 
+def _end(proc: subprocess.Popen) -> None:
+    """Stop a child process: politely, then by force after 5 s."""
+    if proc.poll() is not None:
+        return
+    proc.terminate()
+    try:
+        proc.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=5)
+
+
 class PulseAudioMissing(RuntimeError):
     """PulseAudio (``pulseaudio``, ``pactl``, ``paplay``, ``parec``) is not installed here."""
 
@@ -88,13 +100,8 @@ class PulseNullSinks:
             if p.poll() is None:
                 p.terminate()
         self._players.clear()
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=5)
+        if self.proc is not None:
+            _end(self.proc)
         self.proc = None
         for k, v in self._saved.items():
             if v is None:
@@ -165,11 +172,7 @@ class Recording:
 
     def stop(self) -> tuple[np.ndarray, float]:
         """(samples, wall time of sample 0)."""
-        self.proc.terminate()
-        try:
-            self.proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
+        _end(self.proc)
         self._thread.join(timeout=5)
         x = np.concatenate(self._chunks) if self._chunks else np.zeros(0, np.float32)
         st = np.asarray(self._stamps, np.float64).reshape(-1, 2)
