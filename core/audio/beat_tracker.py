@@ -1,0 +1,223 @@
+"""A causal beat tracker: Ellis's dynamic-programming tracker, run online, read with a lag.
+
+Offline trackers (librosa's ``beat_track``) score every beat path over the whole song and
+backtrace from its end. Here the same recursion runs one frame at a time on the onset
+envelope of the audio heard so far:
+
+    cum[t] = o[t] + max_{t-2P <= s <= t-P/2} ( cum[s] - alpha * log((t-s)/P)^2 )
+
+with ``P`` the running tempo's beat period. ``cum`` and its back-links depend only on the
+past, so updating them is causal. To *read* beats the tracker backtraces from the best recent
+frame, which is where an online tracker is uncertain: the last beat or two may move as more
+audio comes in. The stream's frames are shown ``lag`` frames behind the audio head (the
+sampler's window, :mod:`core.sampling.fifo`), so the tracker answers for the frame being
+shown, ``lag`` frames in the past of the audio it has heard: that beat has the music after it
+to confirm it and it is still causal in music time.
+
+``step(HOP samples)`` returns the beat phase of the shown frame in [0, 1) (0 on a beat) and
+whether a beat falls on it. Everything is hand-written numpy because it must run per frame on
+the audio heard so far, in well under a millisecond; librosa's own tracker (2-4 ms a call on a
+6 s envelope) is the offline reference it is measured against (``docs/experiments/beat-lock.md``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from core.audio.io import HOP
+from core.audio.librosa_features import N_FFT, N_MELS, _interp, _tables
+from core.timebase import FPS
+
+HISTORY = 8 * FPS  # frames of onset envelope and DP state kept
+BPM_MIN, BPM_MAX = 60.0, 200.0
+
+
+@dataclass(frozen=True)
+class BeatState:
+    """What the tracker says about the shown frame (``lag`` frames behind the audio head)."""
+
+    frame: int  # the shown frame's index
+    phase: float  # beat phase of that frame in [0, 1); 0 on a beat
+    beat: bool  # a beat falls on that frame
+    bpm: float  # the running tempo
+    period: float  # frames between the beats around the shown frame
+    confidence: float  # 0..1: how much the recent beats stand out of the onset envelope
+    loudness_db: float  # RMS dBFS of the newest hop
+
+
+class BeatTracker:
+    """Online Ellis DP on a log-mel flux onset envelope; see the module docstring."""
+
+    def __init__(self, lag: int = 10, tightness: float = 100.0, low_weight: float = 0.0) -> None:
+        if lag < 0:
+            raise ValueError(f"lag must be >= 0 frames, got {lag}")
+        self.lag = int(lag)
+        self.tightness = float(tightness)
+        self.low_weight = float(low_weight)
+        self.t = _tables()
+        self._hann = np.hanning(HISTORY)
+        self._prior = np.exp(self.t.log_prior)
+        self.reset()
+
+    def reset(self) -> None:
+        self._buf = np.zeros(N_FFT, dtype=np.float64)
+        self._prev_db = np.full(N_MELS, -100.0)
+        self._env = np.zeros(HISTORY)  # onset envelope the beats are placed on, newest last
+        self._env_full = np.zeros(HISTORY)  # full-band envelope the tempo is read from
+        self._cum = np.zeros(HISTORY)  # DP cumulative score
+        self._link = np.full(HISTORY, -1, dtype=np.int64)  # absolute frame of the previous beat
+        self._loud = np.full(HISTORY, -120.0)  # RMS dBFS per frame, newest last
+        self._beats: list[int] = []  # the last backtrace
+        self._ac_smooth: np.ndarray | None = None
+        self._period = 60.0 * FPS / 120.0
+        self._scale = 1.0  # running onset scale (the DP wants a unit-free envelope)
+        self.frame = -1
+        self._last_phase = 0.0  # the shown frame's phase one frame ago
+        self._state = BeatState(-self.lag - 1, 0.0, False, 120.0, self._period, 0.0, -120.0)
+
+    # ----------------------------------------------------------------- per frame
+    def step(self, new_samples: np.ndarray) -> BeatState:
+        x = np.asarray(new_samples, dtype=np.float64).ravel()
+        if len(x) != HOP:
+            raise ValueError(f"step needs exactly HOP={HOP} new samples, got {len(x)}")
+        self.frame += 1
+        t = self.t
+        self._buf[:-HOP] = self._buf[HOP:]
+        self._buf[-HOP:] = x
+        power = np.abs(np.fft.rfft(self._buf * t.window)) ** 2
+        db = 10.0 * np.log10(np.maximum(t.mel @ power, 1e-10))
+        flux = np.maximum(0.0, db - self._prev_db)
+        self._prev_db = db
+        # Kicks and bass mark the beat in most music; weight the low bands up (as the baseline
+        # features do) so off-beat hats do not pull the beats half a beat off.
+        full = float(flux.mean())
+        onset = full + self.low_weight * float(flux[: t.n_low].mean())
+        rms = float(np.sqrt(np.mean(x ** 2)))
+        loud = 20.0 * np.log10(rms + 1e-6)
+
+        self._scale = 0.995 * self._scale + 0.005 * max(onset, 1e-3)
+        o = onset / (self._scale + 1e-6)
+        self._env[:-1] = self._env[1:]
+        self._env[-1] = onset
+        self._env_full[:-1] = self._env_full[1:]
+        self._env_full[-1] = full
+        self._loud[:-1] = self._loud[1:]
+        self._loud[-1] = loud
+        if self.frame % 4 == 0:
+            self._period = self._tempo_period()
+        self._dp_step(o)
+        self._state = self._read(loud)
+        return self._state
+
+    @property
+    def state(self) -> BeatState:
+        return self._state
+
+    # ----------------------------------------------------------------- internals
+    def _tempo_period(self) -> float:
+        """librosa's tempo estimate, run on the past: the Hann-windowed autocorrelation of the
+        full-band envelope (the low-band weighting that places beats well picks the wrong
+        octave more often), averaged over time, times its log-normal prior around 120 bpm."""
+        t = self.t
+        o = (self._env_full - self._env_full.mean()) * self._hann
+        n = len(o)
+        ac = np.fft.irfft(np.abs(np.fft.rfft(o, 2 * n)) ** 2)[:n]
+        ac = ac / (ac[0] + 1e-9)
+        self._ac_smooth = ac if self._ac_smooth is None else 0.9 * self._ac_smooth + 0.1 * ac
+        score = _interp(np.maximum(self._ac_smooth, 0.0), t.periods) * self._prior
+        return float(t.periods[int(np.argmax(score))])
+
+    def _dp_step(self, o: float) -> None:
+        P = self._period
+        n = HISTORY
+        lo, hi = int(round(2 * P)), max(1, int(round(P / 2)))
+        # candidates s = frame - d for d in [hi, lo], i.e. ring positions n-1-d (after the shift)
+        d = np.arange(hi, min(lo, n - 1) + 1)
+        self._cum[:-1] = self._cum[1:]
+        self._link[:-1] = self._link[1:]
+        prev = self._cum[n - 1 - d]
+        cand = prev - self.tightness * np.log(d / P) ** 2
+        k = int(np.argmax(cand))
+        if cand[k] > 0.0:
+            self._cum[-1] = o + cand[k]
+            self._link[-1] = self.frame - int(d[k])
+        else:
+            self._cum[-1] = o
+            self._link[-1] = -1
+        if self._cum[-1] > 1e9:  # keep the running sum bounded over hours; argmax is unchanged
+            self._cum -= 1e9
+
+    def _backtrace(self) -> list[int]:
+        """Beats (absolute frames, oldest first) on the best path ending in the last period."""
+        P = self._period
+        n = HISTORY
+        span = max(1, int(round(P)))
+        tail = self._cum[n - span:].copy()
+        frames = self.frame - (span - 1 - np.arange(span))
+        if self._beats:  # continuity: where the last path's beats fall next scores a bonus, so
+            # two near-equal paths (every odd or every even click at half tempo) do not flip
+            last = self._beats[-1]
+            k = np.round((frames - last) / P)
+            tail += 0.5 * ((np.abs(frames - last - k * P) <= 1.5) & (k >= 0))
+        end = int(frames[int(np.argmax(tail))])
+        beats = [end]
+        oldest = self.frame - n + 1
+        while True:
+            link = int(self._link[n - 1 - (self.frame - beats[-1])])
+            if link < 0 or link < oldest:
+                break
+            beats.append(link)
+        return beats[::-1]
+
+    def phase_at(self, frame: int) -> tuple[float, float]:
+        """(beat phase in [0, 1), beat period in frames) of ``frame`` on the last backtrace;
+        past its last beat the running tempo extrapolates."""
+        P = self._period
+        # the path's last beat or two near the audio head are not settled yet; a beat counts
+        # once 3 frames of audio after it have been heard
+        beats = [b for b in self._beats if b <= self.frame - 3]
+        prev = [b for b in beats if b <= frame]
+        nxt = [b for b in beats if b > frame]
+        if prev:
+            b0 = prev[-1]
+            if nxt:
+                b1 = float(nxt[0])
+            else:  # extrapolate whole periods past the last beat
+                b0 = b0 + P * np.floor((frame - b0) / P)
+                b1 = b0 + P
+        else:
+            b1 = float(nxt[0]) if nxt else frame + P
+            b0 = b1 - P
+        period = float(max(1.0, b1 - b0))
+        return float(((frame - b0) / period) % 1.0), period
+
+    def silent(self, frame: int, n: int, db: float) -> bool:
+        """Whether frames ``frame .. frame + n`` (those heard so far) are all below ``db``."""
+        lo = HISTORY - 1 - (self.frame - frame)
+        if lo < 0 or lo >= HISTORY:
+            return False
+        return bool(np.all(self._loud[lo:lo + n + 1] < db))
+
+    def _read(self, loud: float) -> BeatState:
+        shown = self.frame - self.lag
+        P = self._period
+        beats = self._beats = self._backtrace()
+        phase, period = self.phase_at(shown)
+        # A beat is reported on the shown frame where the phase wraps (so once per beat, even when
+        # a later backtrace moves that beat by a frame).
+        beat = bool(phase < self._last_phase - 0.5)
+        self._last_phase = phase
+        conf = self._confidence(beats)
+        return BeatState(shown, phase, beat, 60.0 * FPS / P, period, conf, loud)
+
+    def _confidence(self, beats: list[int]) -> float:
+        """Onset at the recent beats over the envelope's mean, mapped to 0..1."""
+        n = HISTORY
+        recent = [b for b in beats if b > self.frame - 4 * FPS]
+        if len(recent) < 2:
+            return 0.0
+        idx = np.array([n - 1 - (self.frame - b) for b in recent])
+        at = float(self._env[idx].mean())
+        mean = float(self._env[-4 * FPS:].mean()) + 1e-6
+        return float(np.clip((at / mean - 1.0) / 2.0, 0.0, 1.0))

@@ -1,0 +1,120 @@
+"""Beat lock: the causal beat tracker finds a click track's beats, the re-timed stream slows into
+those beats without drifting, the hold stands the body still in silence, and switched off the
+stage is the paper's stream unchanged."""
+import numpy as np
+import pytest
+
+from core.audio import HOP, SR
+from core.audio.beat_tracker import BeatTracker
+from core.motion.beat_lock import BeatLock, BeatLockParams, blend_rotations
+from core.motion.fk import forward_kinematics
+from core.motion.skeleton import REST_OFFSETS
+from core.timebase import FPS
+
+
+def clicks(bpm: float, seconds: float, offset_s: float = 0.1, seed: int = 0) -> np.ndarray:
+    """Kick-like clicks (a decaying 60 Hz burst) at ``bpm``, over faint noise."""
+    rng = np.random.default_rng(seed)
+    y = 0.01 * rng.standard_normal(int(seconds * SR)).astype(np.float32)
+    burst = (np.sin(2 * np.pi * 60 * np.arange(2000) / SR) * np.exp(-np.arange(2000) / 400)).astype(np.float32)
+    for t in np.arange(offset_s, seconds - 0.1, 60.0 / bpm):
+        i = int(t * SR)
+        y[i:i + len(burst)] += 0.8 * burst[: len(y) - i]
+    return y
+
+
+def track(audio: np.ndarray, lag: int = 13) -> tuple[list, BeatTracker]:
+    tr = BeatTracker(lag=lag)
+    states = [tr.step(audio[i * HOP:(i + 1) * HOP]) for i in range(len(audio) // HOP)]
+    return states, tr
+
+
+@pytest.mark.parametrize("bpm", [90.0, 128.0, 150.0])
+def test_the_tracker_finds_a_click_tracks_tempo_and_beats(bpm):
+    y = clicks(bpm, 12.0)
+    states, _ = track(y)
+    late = [s for s in states if s.frame > 6 * FPS]
+    tempo = np.median([s.bpm for s in late])
+    assert abs(tempo / bpm - 1) < 0.04 or abs(tempo / (bpm / 2) - 1) < 0.04, tempo  # the tempo or half of it
+    truth = (0.1 + np.arange(0, 12, 60.0 / bpm)) * FPS
+    beats = np.array([s.frame for s in late if s.beat])
+    assert len(beats) >= 5
+    # the reported beats lie within 2 frames of a click (one may still be settling)
+    off = np.min(np.abs(beats[:, None] - truth[None, :]), axis=1)
+    assert np.mean(off <= 2.0) >= 0.8, off
+
+
+def test_the_tracker_is_causal_and_hears_silence_ahead():
+    y = clicks(120.0, 8.0)
+    z = y.copy()
+    cut = 5 * FPS
+    z[cut * HOP:] = 0.0
+    sa, _ = track(y)
+    sb, tb = track(z)
+    assert sa[:cut] == sb[:cut]  # the audio after the cut changes nothing before it
+    assert tb.silent(cut + 2, 4, -50.0) and not tb.silent(cut - 20, 4, -50.0)
+
+
+def _pose(t: float) -> dict:
+    """A pose that swings the arms at a constant speed (rotation angle linear in t)."""
+    rot = np.tile(np.eye(3), (22, 1, 1))
+    a = 0.05 * t
+    c, s = np.cos(a), np.sin(a)
+    for j in (16, 17, 18, 19):
+        rot[j] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+    root = np.array([0.01 * t, 0.9, 0.0])
+    joints = forward_kinematics(rot, root, REST_OFFSETS)
+    return {"rotations": rot.astype(np.float32), "root": root.astype(np.float32), "joints": joints.astype(np.float32),
+            "offsets": REST_OFFSETS.astype(np.float32), "features": np.zeros(272, np.float32), "joints_decoded": None,
+            "latent": np.zeros(4, np.float32)}
+
+
+def _run_lock(params: BeatLockParams, n: int, period: float = 20.0, silent=lambda i: False):
+    bl = BeatLock(params)
+    out = []
+    for i in range(n):
+        shown = i - params.delay
+        r = bl.push(_pose(float(i)), i, (shown / period) % 1.0, silent(shown), period)
+        if r is not None:
+            out.append(r)
+    return out
+
+
+def test_locked_playback_slows_into_each_beat_and_does_not_drift():
+    period = 20.0
+    out = _run_lock(BeatLockParams(depth=0.7, min_hit_s=0.5), 400, period)
+    assert [i for i, _ in out] == list(range(0, 400 - 3))  # one pose per shown frame, delay 3
+    speed = np.array([np.linalg.norm(b["joints"] - a["joints"], axis=-1).mean() for (_, a), (_, b) in zip(out, out[1:])])
+    phase = (np.arange(len(speed)) / period) % 1.0
+    near = speed[(phase < 0.1) | (phase > 0.9)][10:].mean()
+    mid = speed[(phase > 0.4) & (phase < 0.6)][10:].mean()
+    assert near < 0.5 * mid
+    # the re-timed position stays within what is buffered: the root tracks the shown frame
+    for i, p in out[50:]:
+        assert abs(float(p["root"][0]) - 0.01 * i) < 0.01 * 12
+    # joints stay the FK of rotations and root
+    i, p = out[123]
+    assert np.allclose(forward_kinematics(p["rotations"], p["root"], REST_OFFSETS), p["joints"], atol=1e-5)
+
+
+def test_hold_stands_still_in_silence_and_dances_again_after():
+    silent = lambda f: 100 <= f < 160
+    out = dict(_run_lock(BeatLockParams(depth=0.0, hold=True), 260, silent=silent))
+    step = lambda f: float(np.abs(out[f + 1]["joints"] - out[f]["joints"]).max())
+    assert step(90) > 1e-4
+    assert all(step(f) < 1e-7 for f in range(110, 158))  # still within ease_in frames of the silence
+    assert step(185) > 1e-4  # and moving again once the music is back
+
+
+def test_off_is_the_papers_stream():
+    p = BeatLockParams()
+    assert not p.active and p.latency_frames == 0
+    assert BeatLockParams(depth=0.6).latency_frames == 3
+
+
+def test_blend_rotations_stays_a_rotation():
+    rng = np.random.default_rng(0)
+    q = np.linalg.qr(rng.standard_normal((22, 3, 3)))[0]
+    q *= np.sign(np.linalg.det(q))[:, None, None]
+    r = blend_rotations(np.tile(np.eye(3), (22, 1, 1)), q, 0.3)
+    assert np.allclose(r @ np.swapaxes(r, 1, 2), np.eye(3), atol=1e-9) and np.allclose(np.linalg.det(r), 1.0)
