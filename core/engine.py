@@ -23,6 +23,8 @@ import torch
 
 from core.audio import HOP, SR
 from core.model.vae import NumpyStreamingDecoder
+from core.audio.beat_tracker import BeatTracker
+from core.motion.beat_lock import BeatLock, BeatLockParams
 from core.motion.fk import forward_kinematics
 from core.motion.ik import ground_pose
 from core.motion.rep272 import StreamingDecoder272
@@ -46,6 +48,10 @@ class Controls:
     encoder: str = "vqpae"
     seed: int = 0
     muted: bool = False
+    # Beat lock (core.motion.beat_lock): the stream re-timed on a causal beat tracker's clock so
+    # the body slows into each beat; 0 is the paper's stream. Adds BeatLockParams.delay frames.
+    beat_lock: float = 0.9
+    hold: bool = True  # stand still while the music is silent (the tracker hears it ahead of the shown frame)
 
 
 CONTROL_RANGES: dict[str, Any] = {
@@ -58,7 +64,12 @@ CONTROL_RANGES: dict[str, Any] = {
     "encoder": ("vqpae", "librosa"),
     "seed": (0, 2**31 - 1),
     "muted": (False, True),
+    "beat_lock": (0.0, 0.95),
+    "hold": (False, True),
 }
+
+# The paper's stream: no beat lock, no hold. The baseline row of every timing comparison.
+PAPER_STREAM = {"beat_lock": 0.0, "hold": False}
 
 
 def clamp_controls(current: Controls, changes: dict[str, Any], ranges: dict[str, Any] = CONTROL_RANGES) -> tuple[Controls, list[str]]:
@@ -172,6 +183,8 @@ class Engine:
         self._stop = threading.Event()
         self._pending_reset = False
         self._encoders: dict[str, Any] = {}
+        self.tracker = BeatTracker()
+        self.beat_lock = BeatLock(self._beat_lock_params(self._controls))
         self._build_stream(self._controls)
 
     # ------------------------------------------------------------ construction
@@ -233,6 +246,10 @@ class Engine:
         self._applied = ctl
 
     @staticmethod
+    def _beat_lock_params(ctl: Controls) -> BeatLockParams:
+        return BeatLockParams(depth=float(ctl.beat_lock), hold=bool(ctl.hold))
+
+    @staticmethod
     def _sampler_params(ctl: Controls) -> SamplerParams:
         return SamplerParams(window=ctl.window, guidance=ctl.guidance, l_ctx=ctl.l_ctx, l_hist=ctl.l_hist,
                              steps=ctl.steps, sampler=ctl.sampler)
@@ -256,8 +273,9 @@ class Engine:
 
     @property
     def latency_frames(self) -> int:
-        """Frames between a frame's music and the tick that shows it: the sampler's window."""
-        return self.sampler.latency_frames
+        """Frames between a frame's music and the tick that shows it: the sampler's window, plus
+        beat lock's delay when it is on."""
+        return self.sampler.latency_frames + self.beat_lock.params.latency_frames
 
     @property
     def latency_s(self) -> float:
@@ -275,6 +293,7 @@ class Engine:
             self.sampler.gen.manual_seed(int(ctl.seed) + (7919 * self.tau if self._pending_reset else 0))
             self._pending_reset = False
         self.sampler.set_params(self._sampler_params(ctl))
+        self.beat_lock.set_params(self._beat_lock_params(ctl))
         self._applied = ctl
 
     def _switch_encoder(self, kind: str) -> None:
@@ -314,6 +333,8 @@ class Engine:
             samples = self.program.read(tau * HOP, HOP)
             c = np.asarray(self.enc_stream.step(samples), dtype=np.float32)
             readout = self.enc_stream.readout()
+            self.tracker.lag = self.latency_frames  # the tracker answers for the frame being shown
+            self.tracker.step(samples)
         except Exception as e:
             self._error(f"music: {e}")
             c = np.zeros(self.sampler.dc, dtype=np.float32)
@@ -324,7 +345,7 @@ class Engine:
         if self.sampler.nan_resets != resets:
             self._error("sampler: non-finite values; window rebuilt from history", log_only=True)
         t2 = time.perf_counter()
-        decoded = [(index, self._decode(z, index)) for index, z in emitted]
+        decoded = [d for index, z in emitted for d in self._lock_beat(index, self._decode(z, index))]
         t3 = time.perf_counter()
         self.tau += 1
         events = tuple(self._drain_events())
@@ -363,6 +384,20 @@ class Engine:
                 "root": root.astype(np.float32), "offsets": self.offsets.astype(np.float32),
                 "features": feat.astype(np.float32), "joints_decoded": d["joints"].astype(np.float32),
                 "latent": zn[0].copy()}
+
+    def _lock_beat(self, index: int, pose: dict) -> list[tuple[int, dict]]:
+        """The newest generated pose -> the poses to publish this tick: with beat lock or hold on,
+        the re-timed pose of frame ``index - delay`` (none while its buffer fills;
+        :mod:`core.motion.beat_lock`); off, the pose unchanged (after any frames the lock still
+        held when it was switched off)."""
+        bl = self.beat_lock
+        if not bl.params.active:
+            return bl.flush(pose, index)
+        shown = index - bl.params.delay
+        phase, period = self.tracker.phase_at(shown)
+        silent = self.tracker.silent(shown, bl.params.hold_after, bl.params.hold_db)
+        out = bl.push(pose, index, phase, silent, period)
+        return [] if out is None else [out]
 
     def _drain_events(self) -> list:
         ev = getattr(self.program, "pop_events", None)

@@ -61,19 +61,29 @@ def engine_for(bundle, audio, **controls):
     return Engine(bundle, program=prog, clock=VirtualClock(), controls=Controls(**{"encoder": "librosa", "window": 6, **controls}))
 
 
+def frames_by_tick(engine, n_ticks):
+    """(tick, frame) for every frame emitted in ``n_ticks`` ticks."""
+    return [(t, f) for t in range(n_ticks) for f in engine.tick()]
+
+
 @pytest.mark.parametrize("encoder", ["librosa", "vqpae"])
-def test_frames_before_tau_do_not_change_when_later_audio_changes(bundle, encoder):
+@pytest.mark.parametrize("beat_lock", [0.0, 0.9])
+def test_frames_before_tau_do_not_change_when_later_audio_changes(bundle, encoder, beat_lock):
     a = music(4.0, 0)
     b = a.copy()
     tau = 60  # music frame
     b[(tau + 1) * HOP:] = music(4.0, 1)[(tau + 1) * HOP:]
-    fa = engine_for(bundle, a, encoder=encoder).run_offline(100)
-    fb = engine_for(bundle, b, encoder=encoder).run_offline(100)
+    ctl = {"encoder": encoder, "beat_lock": beat_lock, "hold": beat_lock > 0}
+    fa = frames_by_tick(engine_for(bundle, a, **ctl), 100)
+    fb = frames_by_tick(engine_for(bundle, b, **ctl), 100)
     # The tick that consumes music frame tau is tick tau; everything it and earlier ticks emitted
-    # is identical, bit for bit.
-    for x, y in zip(fa[: tau + 1], fb[: tau + 1]):
+    # is identical, bit for bit (beat lock included: its beat tracker hears only that audio too).
+    early = [(x, y) for (t, x), (_, y) in zip(fa, fb) if t <= tau]
+    assert len(early) > 40
+    for x, y in early:
+        assert x.index == y.index
         assert np.array_equal(x.joints, y.joints) and np.array_equal(x.features, y.features)
-    assert any(not np.array_equal(x.joints, y.joints) for x, y in zip(fa[tau + 1:], fb[tau + 1:]))
+    assert any(not np.array_equal(x.joints, y.joints) for (t, x), (_, y) in zip(fa, fb) if t > tau)
 
 
 def test_same_seed_same_frames(bundle):
@@ -86,10 +96,14 @@ def test_same_seed_same_frames(bundle):
 
 
 def test_frames_index_music_time_and_latency(bundle):
-    e = engine_for(bundle, music(1.0), window=6)
+    e = engine_for(bundle, music(1.0), window=6, beat_lock=0.0, hold=False)  # the paper's stream
     frames = e.run_offline(20)
     assert e.latency_frames == 6 and abs(e.latency_s - 0.2) < 1e-9
     assert [f.index for f in frames] == list(range(-5, 15))
+    # beat lock shows each frame its delay later: one frame per tick once its buffer is full
+    e = engine_for(bundle, music(1.0), window=6, beat_lock=0.6)
+    locked = e.run_offline(20)
+    assert e.latency_frames == 9 and [f.index for f in locked] == list(range(-5, 12))
     f = frames[-1]
     assert f.joints.shape == (22, 3) and f.rotations.shape == (22, 3, 3) and f.features.shape == (272,)
     assert set(f.timings) == {"music_ms", "sampler_ms", "decode_ms", "cpu_ms"}
@@ -135,7 +149,8 @@ def test_a_failing_source_falls_back_to_silence_and_the_stream_goes_on(bundle):
     prog = AudioProgram(CallableSource(flaky))
     e = Engine(bundle, program=prog, clock=VirtualClock(), controls=Controls(encoder="librosa", window=6))
     frames = e.run_offline(30)
-    assert len(frames) == 30 and all(np.isfinite(f.joints).all() for f in frames)
+    delay = e.beat_lock.params.latency_frames  # beat lock's buffer fills first
+    assert len(frames) == 30 - delay and all(np.isfinite(f.joints).all() for f in frames)
 
 
 def test_a_crashing_subscriber_is_reported_and_the_loop_goes_on(bundle):
@@ -146,8 +161,8 @@ def test_a_crashing_subscriber_is_reported_and_the_loop_goes_on(bundle):
 
     e.subscribe(broken)
     e.subscribe(seen.append)
-    e.run_offline(5)
-    assert len(seen) == 5 and any("viewer broke" in x for x in e.errors)
+    e.run_offline(8)
+    assert len(seen) == 8 - e.beat_lock.params.latency_frames and any("viewer broke" in x for x in e.errors)
 
 
 def test_the_thread_ticks_on_the_audio_clock(bundle):
@@ -199,7 +214,7 @@ def test_generate_writes_a_valid_motion_file(bundle, tmp_path, monkeypatch):
                                switch_at=[2.0], mutes=[(3.0, 3.5)], progress=False)
     m = load_motion(tmp_path / "out.npz")
     assert len(m) == 120 and res["frames"] == 120
-    assert m.meta["events"][0]["kind"] == "switch" and m.meta["latency_frames"] == 6
+    assert m.meta["events"][0]["kind"] == "switch" and m.meta["latency_frames"] == 6 + 3
     assert m.silence.tolist() == [[90, 105]]
     assert (tmp_path / m.audio).exists()
     audio, sr = sf.read(tmp_path / m.audio)

@@ -141,7 +141,7 @@ def test_generate_split_writes_valid_clips_with_gt_beats(bundle, corpus, tmp_pat
         gt = load_track(clip)
         assert len(m) == 90 and np.isfinite(m.joints).all()
         assert np.array_equal(m.beats, gt.beats[gt.beats < 90]) and len(m.beats) > 2
-        assert m.meta["seed"] == 3 + i and m.meta["latency_frames"] == 6 and len(m.meta["tick_ms"]) == 90
+        assert m.meta["seed"] == 3 + i and m.meta["latency_frames"] == 6 + 3 and len(m.meta["tick_ms"]) == 90
         assert m.meta["controls"]["encoder"] == "librosa"
         assert (p.parent / m.audio).resolve() == clip.audio.resolve()
     # same seed, same clip, same frames (the protocol is deterministic)
@@ -153,7 +153,7 @@ def test_generate_split_writes_valid_clips_with_gt_beats(bundle, corpus, tmp_pat
     res = evaluate_dirs(tmp_path / "pred", ref)
     assert res["bas"] is not None and res["n_pred_clips"] == 2
     t = timing_of(paths)
-    assert t["latency_frames"] == 6 and t["tick_ms_p50"] > 0
+    assert t["latency_frames"] == 6 + 3 and t["tick_ms_p50"] > 0
 
 
 def test_ar_baseline_streams_through_the_same_protocol(bundle, corpus, tmp_path):
@@ -190,7 +190,7 @@ def test_responsiveness_returns_keys_and_finite_numbers(bundle, corpus):
         assert t["muted_speed_ratio"] == pytest.approx(t["muted_speed_mps"] / t["dancing_level_mps"])
     assert set(r["stop_s_gt_level"]) >= {"mean", "n_never", "per_trial"}
     assert {t0["track_a"], t1["track_a"]} == {"c2", "c3"}
-    assert r["joints"][0].shape == (210, 22, 3) and r["latency_frames"] == 4
+    assert r["joints"][0].shape == (210, 22, 3) and r["latency_frames"] == 4 + 3  # window + beat lock
     json.dumps({k: v for k, v in r.items() if k != "joints"})  # JSON-ready
 
 

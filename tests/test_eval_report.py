@@ -60,9 +60,11 @@ def test_quick_report_writes_readme_results_and_figures(setup, capsys):
     assert ("Reference", "Ground truth (test split)") in rows and ("Baseline", "AR (GRU, no diffusion)") in rows
     assert ("Guidance", "CFG") in rows and ("Denoising steps", "20") in rows
     assert ("Music encoder", "Librosa") not in rows  # only one encoder in this checkpoint
-    assert rows[("Denoising steps", "5")]["latency_frames"] == 5 and rows[("Denoising steps", "20")]["latency_frames"] == 20
+    assert rows[("Denoising steps", "5")]["latency_frames"] == 5 + 3 and rows[("Denoising steps", "20")]["latency_frames"] == 20 + 3
     assert rows[("Baseline", "AR (GRU, no diffusion)")]["latency_frames"] == 1
     ours = rows[("Ours", "DiscoForcing")]
+    paper = rows[("Beat lock", "off (the paper's stream)")]  # the baseline row, measured in the same run
+    assert paper["latency_frames"] == ours["latency_frames"] - 3 and "the paper's stream" in readme
     assert ours["tick_ms_p50"] > 0 and ours["bas"] is not None and ours["n_clips"] == 2
     assert set(res["responsiveness"]) >= {"stop_s", "restart_s", "realign_beats", "speed_curves", "trials"}
     assert len(res["long_horizon"]["blocks"]) == 4
@@ -169,7 +171,7 @@ def test_cli_protocol_generates_and_scores(setup, tmp_path, capsys):
     assert main(["eval", "protocol", "--checkpoint", str(ckpt), "--data", str(corpus), "--out", str(out),
                  "--max-clips", "2", "--seconds-cap", "1.5", "--window", "4", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
-    assert r["n_pred_clips"] == 2 and r["latency_frames"] == 4 and r["reference_split"] == "train"
+    assert r["n_pred_clips"] == 2 and r["latency_frames"] == 4 + 3 and r["reference_split"] == "train"
     assert {"fid_k", "fid_g", "div_k", "div_g", "bas", "fsr", "pfc", "tick_ms_p50"} <= set(r)
     assert sorted(p.name for p in out.glob("*.npz")) == ["c2.npz", "c3.npz"]
 

@@ -8,7 +8,7 @@ import pytest
 
 from core.audio.clock import VirtualClock
 from core.audio.sources import FileSource
-from core.engine import Engine
+from core.engine import PAPER_STREAM, Engine
 from core.eval.streaming import mean_joint_speed
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,7 +61,9 @@ def test_it_dances_on_the_floor(engine_factory):
 @pytest.mark.parametrize("change", [{"window": 6}, {"window": 14, "steps": 2}, {"guidance": 4.0, "l_ctx": 4},
                                     {"sampler": "cfg"}, {"encoder": "librosa"}, {"seed": 7}])
 def test_turning_a_knob_does_not_make_the_body_jump(engine_factory, change):
-    e = engine_factory()
+    # The sampler's knobs, on the paper's stream (beat lock re-times the frames after the
+    # sampler; its own knobs are the next test).
+    e = engine_factory(**PAPER_STREAM)
     frames = e.run_offline(90)
     calm = np.stack([f.joints for f in frames])
     base = np.linalg.norm(np.diff(calm, axis=0), axis=-1).max()
@@ -72,6 +74,25 @@ def test_turning_a_knob_does_not_make_the_body_jump(engine_factory, change):
     idx = [f.index for f in frames]
     assert idx == list(range(idx[0], idx[0] + len(idx))), "every music frame once, in order"
     assert step < max(1.5 * base, 0.1), f"largest joint step {step:.3f} m after {change} vs {base:.3f} m before"
+
+
+@pytest.mark.parametrize("change", [{"beat_lock": 0.0}, {"beat_lock": 0.0, "hold": False}, {"beat_lock": 0.5}])
+def test_turning_beat_lock_keeps_every_frame_and_no_jump(engine_factory, change):
+    # Beat lock makes the dance lumpy on purpose (slow into the beat, fast between), so the
+    # yardstick is the same stream's largest step without the change, over the same frames.
+    steps = {}
+    for name, ch in (("changed", change), ("unchanged", {})):
+        e = engine_factory()
+        frames = e.run_offline(90)
+        e.set_controls(**ch)
+        frames += e.run_offline(20)
+        idx = [f.index for f in frames]
+        assert idx == list(range(idx[0], idx[0] + len(idx))), "every music frame once, in order"
+        j = np.stack([f.joints for f in frames])
+        steps[name] = (np.linalg.norm(np.diff(j[89:], axis=0), axis=-1).max(),
+                       np.linalg.norm(np.diff(j, axis=0), axis=-1).max())
+    step, base = steps["changed"][0], steps["unchanged"][1]
+    assert step < max(1.5 * base, 0.1), f"largest joint step {step:.3f} m after {change} vs {base:.3f} m without it"
 
 
 def test_mute_makes_the_body_settle_and_unmute_brings_the_dance_back(engine_factory):

@@ -8,6 +8,8 @@ engine and scores them with ``evaluate_dirs`` against one reference set (the tra
 - Denoising steps (the paper's "Time-steps"): window l = 5 / 10 / 20 (in FIFO diffusion forcing every
   token is refined once per window position, so l IS the number of denoising steps per token), with
   per-tick compute (tick ms) and the algorithmic latency (frames);
+- Beat lock: off (the paper's stream, the baseline) vs the shipped depth and hold
+  (``core.motion.beat_lock``, this project's addition);
 - extra checkpoints (``name=DIR``: e.g. a model trained on the random schedule only instead of the
   hybrid random / monotonic / trapezoid mix);
 - the non-diffusion AR baseline (``Bundle.ar``), streamed by ``ARStream``;
@@ -29,7 +31,7 @@ import torch
 
 from core.audio import HOP
 from core.data.index import corpus_clips
-from core.engine import Controls, Frame
+from core.engine import PAPER_STREAM, Controls, Frame
 from core.eval.engines import log, make_engine, resolve_bundle, warm_up
 from core.eval.protocol import generate_split, link_reference, protocol_for, timing_of, write_gt_clips
 from core.eval.tracks import load_track
@@ -141,6 +143,11 @@ def default_settings(bundle, controls: Controls | None = None, extra: Sequence[s
     for w in windows:
         rows.append(Setting("Denoising steps", f"{w}" if w <= wmax else f"{w} (clamped to {wmax})",
                             dataclasses.replace(base, window=int(min(w, wmax))), chosen=min(w, wmax) == base.window))
+    # Beat lock (core.motion.beat_lock) is this project's addition after the sampler: the paper's
+    # stream is its baseline row, measured in the same run as the shipped one.
+    if base.beat_lock > 0.0 or base.hold:
+        rows += [Setting("Beat lock", "off (the paper's stream)", dataclasses.replace(base, **PAPER_STREAM)),
+                 Setting("Beat lock", f"{base.beat_lock:g}" + (" + hold" if base.hold else ""), base, chosen=True)]
     for name in extra:
         rows.append(Setting("Checkpoint", name, base, checkpoint=name))
     if bundle.ar is not None:

@@ -45,7 +45,7 @@ def controls_lines(res: dict) -> list[str]:
 def write_readme(res: dict, out: Path) -> Path:
     rows = res["ablations"]["rows"]
     main_rows = [r for r in rows if r["group"] in ("Reference", "Ours", "Baseline", "Checkpoint")]
-    abl_rows = [r for r in rows if r["group"] in ("Music encoder", "Guidance", "Denoising steps")]
+    abl_rows = [r for r in rows if r["group"] in ("Music encoder", "Guidance", "Denoising steps", "Beat lock")]
     s = res["settings"]
     resp, lh = res.get("responsiveness"), res.get("long_horizon")
     lines = [

@@ -75,6 +75,12 @@ def register(subparsers) -> None:
                    help="[protocol, report, energy] l_ctx: clean context tokens before the window (trapezoid schedule)")
     g.add_argument("--hist", type=int, default=None, metavar="l_hist",
                    help="[protocol, report, energy] l_hist: tokens over which older history is noised (trapezoid schedule)")
+    g.add_argument("--beat-lock", type=float, default=None, metavar="DEPTH",
+                   help="[protocol, recorded, report] beat lock's depth (0 = off; default: the studio's)")
+    g.add_argument("--no-hold", dest="hold", action="store_false", default=None,
+                   help="[protocol, recorded, report] keep dancing through silences (no hold)")
+    g.add_argument("--paper-stream", action="store_true",
+                   help="[protocol, recorded, report] the paper's stream: no beat lock, no hold")
     g.add_argument("--quick", action="store_true", help="[report] a tiny smoke run (numbers mean nothing)")
     g.add_argument("--minutes", type=float, default=None, help="[report] long-horizon session length (default 30)")
     g.add_argument("--trials", type=int, default=None, help="[report] responsiveness trials (default 4)")
@@ -112,12 +118,13 @@ def register(subparsers) -> None:
 
 def _controls(args):
     """The checkpoint's streaming defaults (what the studio starts with) with the flags on top."""
-    from core.engine import default_controls
+    from core.engine import PAPER_STREAM, default_controls
     from core.eval.engines import resolve_bundle
 
     names = {"sampler": "sampler", "encoder": "encoder", "window": "window", "guidance": "guidance", "ctx": "l_ctx",
-             "hist": "l_hist"}
-    changes = {key: getattr(args, arg) for arg, key in names.items() if getattr(args, arg) is not None}
+             "hist": "l_hist", "beat_lock": "beat_lock", "hold": "hold"}
+    changes = dict(PAPER_STREAM) if getattr(args, "paper_stream", False) else {}
+    changes.update({key: getattr(args, arg) for arg, key in names.items() if getattr(args, arg, None) is not None})
     return default_controls(resolve_bundle(args.checkpoint), **changes)
 
 
@@ -145,10 +152,14 @@ def _report_command(args: argparse.Namespace) -> str:
 
     cmd = ["discoforcing", "eval", "report"]
     for opt in ("checkpoint", "data", "out", "minutes", "trials", "max_clips", "seconds_cap", "work", "protocol",
-                "sampler", "encoder", "window", "guidance", "ctx", "hist"):
-        v = getattr(args, opt)
+                "sampler", "encoder", "window", "guidance", "ctx", "hist", "beat_lock"):
+        v = getattr(args, opt, None)
         if v is not None:
             cmd += [f"--{opt.replace('_', '-')}", f"{v:g}" if isinstance(v, float) else str(v)]
+    if getattr(args, "hold", None) is False:
+        cmd.append("--no-hold")
+    if getattr(args, "paper_stream", False):
+        cmd.append("--paper-stream")
     if args.seed:
         cmd += ["--seed", str(args.seed)]
     if args.threads != 1:

@@ -31,18 +31,26 @@ def register(sub) -> None:
     p.add_argument("--steps", type=int, default=None, help="solver steps per emitted token (default 1)")
     p.add_argument("--sampler", choices=["tg", "cfg"], default="tg", help="temporal guidance (tg) or classifier-free (cfg)")
     p.add_argument("--encoder", choices=["vqpae", "librosa"], default="vqpae")
+    p.add_argument("--beat-lock", type=float, default=None, metavar="DEPTH",
+                   help="beat lock: how much the body slows into each beat, 0-0.9 (0 = off; default 0.9)")
+    p.add_argument("--no-hold", dest="hold", action="store_false", default=None,
+                   help="keep dancing through silences instead of standing still")
+    p.add_argument("--paper-stream", action="store_true", help="the paper's stream: no beat lock, no hold")
     p.add_argument("--checkpoint", help="checkpoint directory (default: the shipped one)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from core.engine import clamp_controls, default_controls
+    from core.engine import PAPER_STREAM, clamp_controls, default_controls
     from core.generate import generate_to_file
     from core.model.bundle import load_bundle
 
     changes = {"seed": args.seed, "sampler": args.sampler, "encoder": args.encoder}
-    for name, key in (("guidance", "guidance"), ("window", "window"), ("ctx", "l_ctx"), ("hist", "l_hist"), ("steps", "steps")):
+    if args.paper_stream:
+        changes.update(PAPER_STREAM)
+    for name, key in (("guidance", "guidance"), ("window", "window"), ("ctx", "l_ctx"), ("hist", "l_hist"), ("steps", "steps"),
+                      ("beat_lock", "beat_lock"), ("hold", "hold")):
         v = getattr(args, name)
         if v is not None:
             changes[key] = v
