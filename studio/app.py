@@ -278,13 +278,14 @@ class Studio:
             self._event("demo")
             self.demo.start(script(a, b))
 
-        for name in ("guidance", "l_ctx", "l_hist", "window", "steps"):
+        for name in ("guidance", "beat_lock", "l_ctx", "l_hist", "window", "steps"):
             h = getattr(g, name)
-            cast = float if name == "guidance" else int
+            cast = float if name in ("guidance", "beat_lock") else int
             h.on_update(lambda _e, n=name, h=h, c=cast: self.set_control(n, c(h.value)))
         g.sampler.on_update(lambda _e: self.set_control("sampler", label_to_sampler(g.sampler.value)))
         g.encoder.on_update(lambda _e: self.set_control("encoder", label_to_encoder(g.encoder.value)))
         g.seed.on_update(lambda _e: self.set_control("seed", int(g.seed.value)))
+        g.hold.on_update(lambda _e: self.set_control("hold", bool(g.hold.value)))
 
         @g.reset.on_click
         def _(_e) -> None:

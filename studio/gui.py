@@ -36,6 +36,11 @@ HINTS = {
     "window": "Window l: tokens denoised together in the FIFO window. This sets the latency: a move appears l tokens "
               "after the music that caused it (see Engine latency below; the sound is delayed to match). "
               "Longer: smoother, more planned motion; shorter: quicker response.",
+    "beat_lock": "Beat lock: how hard the body hits the beat. A causal beat tracker times the generated dance so it "
+                 "slows into each beat and speeds up between (every other beat at fast tempi). 0 is the paper's "
+                 "stream; 0.9 nearly stops on each beat. On adds 3 frames (100 ms) of latency.",
+    "hold": "Stand still in silence: when the music the dancer hears goes quiet, the body eases to rest within "
+            "0.2 s and dances again when the music comes back. Off, it is left to the model.",
     "steps": "Denoising steps per token. More: cleaner motion but more CPU per tick (watch the tick time against "
              "its 33 ms budget); fewer: faster and rougher.",
     "sampler": "TG: the paper's temporal guidance (the distant history is blurred, which stops drift). "
@@ -78,6 +83,8 @@ class GuiHandles:
     numbers: Any
     errors: Any
     guidance: Any
+    beat_lock: Any
+    hold: Any
     l_ctx: Any
     l_hist: Any
     window: Any
@@ -180,6 +187,11 @@ def build_gui(server: Any, controls: Any, ranges: dict, track_labels: tuple[str,
         guidance = gui.add_slider("Guidance ω", min=float(lo), max=float(hi), step=0.1,
                                   initial_value=float(controls.guidance), hint=HINTS["guidance"])
 
+        lo, hi = _range(ranges, "beat_lock", (0.0, 0.95))
+        beat_lock = gui.add_slider("Beat lock", min=float(lo), max=float(hi), step=0.05,
+                                   initial_value=float(getattr(controls, "beat_lock", 0.0)), hint=HINTS["beat_lock"])
+        hold = gui.add_checkbox("Stand still in silence", bool(getattr(controls, "hold", False)), hint=HINTS["hold"])
+
         def islider(label: str, name: str, default: tuple) -> Any:
             a, b = _range(ranges, name, default)
             return gui.add_slider(label, min=int(a), max=int(b), step=1, initial_value=int(getattr(controls, name)),
@@ -246,7 +258,7 @@ def build_gui(server: Any, controls: Any, ranges: dict, track_labels: tuple[str,
 
     return GuiHandles(status, note_md, music_folder, track, upload, mic, play, mute, volume, music_note, demo,
                       record, record_note, download_npz, download_bvh, download_robot, numbers, errors,
-                      guidance, l_ctx, l_hist, window, steps, sampler, encoder, seed, reset, warnings, view,
+                      guidance, beat_lock, hold, l_ctx, l_hist, window, steps, sampler, encoder, seed, reset, warnings, view,
                       recentre, robot_mode_h, robot_note_h, music_plot, latency_plot, robot_plot)
 
 

@@ -104,8 +104,8 @@ def test_avatar_pose_changes_over_time(studio, page):
 
 def test_mute_silences_what_the_model_hears_and_unmute_brings_the_music_back(studio, page):
     # What the click must do: the engine hears silence from the next tick and the music again
-    # after un-mute, while the stream goes on; the shipped model settles in silence (below 10% of
-    # its dancing speed after about 1.2 s, median of 6 trials: README) and dances again.
+    # after un-mute, while the stream goes on; the body stands still within 1 s of the silence
+    # reaching the shown frames (the hold, core.motion.beat_lock) and dances again.
     src = studio.source
     heard = lambda: src.program.read(max(0, getattr(src, "tau", 0) - 3) * 735, 2 * 735)  # noqa: E731
     dancing = movement(studio, 2.0)  # two seconds: a calm bar of the intro does not decide it
@@ -114,9 +114,10 @@ def test_mute_silences_what_the_model_hears_and_unmute_brings_the_music_back(stu
         page.get_by_label("Mute").click()
         assert wait_for(lambda: src.controls.muted, timeout=2)
         assert wait_for(lambda: np.abs(heard()).max() < 1e-5, timeout=4), "the model hears silence"
-        time.sleep(1.0)  # settling
-        quiet = movement(studio, 1.5)
-        assert quiet < 0.5 * dancing, f"the avatar settles in silence ({quiet:.3f} vs {dancing:.3f} m/s)"
+        # the shown frames trail what the model hears by the engine latency; then 1 s to stop
+        time.sleep(float(src.latency_s) + 1.0)
+        quiet = movement(studio, 1.0)
+        assert quiet < 0.1 * dancing, f"the avatar stops within 1 s of the silence ({quiet:.3f} vs {dancing:.3f} m/s)"
         page.get_by_label("Mute").click()
         assert wait_for(lambda: not src.controls.muted, timeout=2)
         assert wait_for(lambda: np.abs(heard()).max() > 1e-3, timeout=6), "the music is back"
