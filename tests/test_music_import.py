@@ -227,6 +227,23 @@ def test_probe_rows_from_excerpts_and_song_tempo(imported, tmp_path):
     assert {r["id"] for r in st["per_song"]} == {e.id for e in ex}
 
 
+def test_beat_tracker_probe_follows_a_songs_beats():
+    from core.audio import HOP
+    from core.data.quality import track_beats
+    from core.eval.recorded import Excerpt, beat_tracker_probe
+
+    def excerpt(seed, bpm, style):
+        y = _track(seed, bpm, 20.0, style)
+        tempo, bt = track_beats(y, SR)
+        beats = np.unique(np.round(bt * 30).astype(np.int64))
+        return Excerpt(f"{style}{bpm}", "pkg", "CC0-1.0", y[: len(y) // HOP * HOP], 0, beats, float(tempo))
+
+    res = beat_tracker_probe([excerpt(12, 128, "house"), excerpt(13, 96, "hiphop")], lag=13)
+    assert res["songs"] == 2 and res["lag_frames"] == 13 and res["within_4pct"] == 1.0, res["per_song"]
+    # the phase of the shown frame is near librosa's offline beats (chance is 0.25)
+    assert res["phase_err"] < 0.1, res
+
+
 def test_fetch_and_eval_recorded_refuse_bad_input(tmp_path, capsys):
     from core.data.songs import fetch_packages
     from discoforcing.cli import main

@@ -14,6 +14,12 @@ sampler's window, :mod:`core.sampling.fifo`), so the tracker answers for the fra
 shown, ``lag`` frames in the past of the audio it has heard: that beat has the music after it
 to confirm it and it is still causal in music time.
 
+The onset envelope is librosa's: the positive log-mel flux, averaged over bands, with each
+frame's bands floored ``top_db`` (80) below the loudest band heard recently; without that floor
+near-silent bands flicker and on some tracks the tempo locked at 2/3 of the beat. Its beats
+sit one frame before librosa's offline ones (its frames end where librosa's are centred), on
+synthesized and recorded training songs alike, so they are read ``offset`` (1) frame later.
+
 ``step(HOP samples)`` returns the beat phase of the shown frame in [0, 1) (0 on a beat) and
 whether a beat falls on it. Everything is hand-written numpy because it must run per frame on
 the audio heard so far, in well under a millisecond; librosa's own tracker (2-4 ms a call on a
@@ -49,12 +55,15 @@ class BeatState:
 class BeatTracker:
     """Online Ellis DP on a log-mel flux onset envelope; see the module docstring."""
 
-    def __init__(self, lag: int = 10, tightness: float = 100.0, low_weight: float = 0.0) -> None:
+    def __init__(self, lag: int = 10, tightness: float = 100.0, low_weight: float = 0.0, top_db: float | None = 80.0,
+                 offset: int = 1) -> None:
         if lag < 0:
             raise ValueError(f"lag must be >= 0 frames, got {lag}")
         self.lag = int(lag)
         self.tightness = float(tightness)
         self.low_weight = float(low_weight)
+        self.top_db = top_db
+        self.offset = int(offset)
         self.t = _tables()
         self._hann = np.hanning(HISTORY)
         self._prior = np.exp(self.t.log_prior)
@@ -63,6 +72,7 @@ class BeatTracker:
     def reset(self) -> None:
         self._buf = np.zeros(N_FFT, dtype=np.float64)
         self._prev_db = np.full(N_MELS, -100.0)
+        self._ref_db = -100.0
         self._env = np.zeros(HISTORY)  # onset envelope the beats are placed on, newest last
         self._env_full = np.zeros(HISTORY)  # full-band envelope the tempo is read from
         self._cum = np.zeros(HISTORY)  # DP cumulative score
@@ -87,10 +97,14 @@ class BeatTracker:
         self._buf[-HOP:] = x
         power = np.abs(np.fft.rfft(self._buf * t.window)) ** 2
         db = 10.0 * np.log10(np.maximum(t.mel @ power, 1e-10))
+        if self.top_db is not None:
+            # the reference decays slowly (0.3 dB/s) so a fade-out lowers it, a pause does not
+            self._ref_db = max(self._ref_db - 0.01, float(db.max()))
+            db = np.maximum(db, self._ref_db - self.top_db)
         flux = np.maximum(0.0, db - self._prev_db)
         self._prev_db = db
-        # Kicks and bass mark the beat in most music; weight the low bands up (as the baseline
-        # features do) so off-beat hats do not pull the beats half a beat off.
+        # low_weight > 0 adds the kick/bass bands once more (the baseline features do); on
+        # recorded songs it placed beats worse (docs/experiments/beat-lock.md), so it is 0.
         full = float(flux.mean())
         onset = full + self.low_weight * float(flux[: t.n_low].mean())
         rms = float(np.sqrt(np.mean(x ** 2)))
@@ -176,7 +190,7 @@ class BeatTracker:
         P = self._period
         # the path's last beat or two near the audio head are not settled yet; a beat counts
         # once 3 frames of audio after it have been heard
-        beats = [b for b in self._beats if b <= self.frame - 3]
+        beats = [b + self.offset for b in self._beats if b <= self.frame - 3]
         prev = [b for b in beats if b <= frame]
         nxt = [b for b in beats if b > frame]
         if prev:

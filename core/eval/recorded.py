@@ -19,6 +19,9 @@ imported corpus (``core.data.music_import``; whole packages kept out of training
 fitted on the synthesized train split and scored on its test split (the reference figure) and on
 the recorded songs, and fitted on the recorded train songs' excerpts; plus, per song, the
 encoder's own tempo readout against librosa's offline tempo (within 4 %, an octave off, other).
+
+``beat_tracker_probe(excerpts, lag)`` scores the causal beat tracker that times beat lock the same
+way (its phase of the shown frame, its running tempo), with no fit.
 """
 from __future__ import annotations
 
@@ -66,9 +69,10 @@ def tempo_band(bpm: float) -> str:
 
 
 def middle_excerpts(corpus_dir: str | Path, split: str = "test", seconds: float = 30.0,
-                    max_songs: int | None = None) -> list[Excerpt]:
-    """The excerpts of the recorded songs of ``split`` (clips with ``source == "recorded"``;
-    songs the importer found no beat in are left out: there is nothing to align to)."""
+                    max_songs: int | None = None, source: str | None = "recorded") -> list[Excerpt]:
+    """The excerpts of the recorded songs of ``split`` (clips with ``source == "recorded"``, or
+    of every clip with audio for ``source=None``; songs the importer found no beat in are left
+    out: there is nothing to align to)."""
     from core.audio.io import load_audio
     from core.data.index import corpus_clips
     from core.data.quality import track_beats
@@ -79,11 +83,11 @@ def middle_excerpts(corpus_dir: str | Path, split: str = "test", seconds: float 
         every = corpus_clips(corpus, None, require_audio=False)
     except ValueError as e:  # an empty or malformed index: say what this command looked for
         raise ValueError(f"{corpus}: no recorded clips to score ({e})") from e
-    clips = [c for c in every if c.split == split
-             and c.entry.get("source") == "recorded" and c.entry.get("beat", True) and c.audio is not None]
+    clips = [c for c in every if c.split == split and (source is None or c.entry.get("source") == source)
+             and c.entry.get("beat", True) and c.audio is not None]
     clips = sorted(clips, key=lambda c: c.id)[: max_songs or None]
     if not clips:
-        raise ValueError(f"{corpus}: no recorded clips with a beat in split {split!r} "
+        raise ValueError(f"{corpus}: no {source or 'audio'} clips with a beat in split {split!r} "
                          "(import songs with `discoforcing data import-music`)")
     n = int(round(seconds * FPS))
     out = []
@@ -235,6 +239,45 @@ def song_tempo(encoder: Any, excerpts: Sequence[Excerpt], skip_seconds: float = 
                      "octave": octave})
     n = len(rows)
     return {"songs": n, "within_4pct": _r(sum(r["within_4pct"] for r in rows) / n),
+            "octave": _r(sum(r["octave"] for r in rows) / n),
+            "other": _r(sum(not r["within_4pct"] and not r["octave"] for r in rows) / n), "per_song": rows}
+
+
+def beat_tracker_probe(excerpts: Sequence[Excerpt], lag: int, skip_seconds: float = 2.0) -> dict[str, Any]:
+    """The causal beat tracker that times beat lock (``core.audio.beat_tracker``), scored like
+    the encoders' probe but without a fit: its beat phase of frame t - ``lag``, read when the
+    audio up to frame t has been heard (``lag`` is the engine's latency, so this is the phase
+    the shown frame gets), against the phase between librosa's offline beats of the excerpt;
+    and per song the median of its running tempo after ``skip_seconds`` (``song_tempo``'s
+    classes: within 4 %, an octave off, other)."""
+    from core.audio.beat_tracker import BeatTracker
+    from core.audio.probe import beat_targets
+
+    errs, rows = [], []
+    skip = int(skip_seconds * FPS)
+    for e in excerpts:
+        tr = BeatTracker(lag=lag)
+        ph_ref, _, valid = beat_targets(e.beats, e.frames)
+        est, bpm = np.full(e.frames, np.nan), []
+        for t in range(e.frames):
+            st = tr.step(e.audio[t * HOP:(t + 1) * HOP])
+            if t - lag >= 0:
+                est[t - lag] = tr.phase_at(t - lag)[0]
+            if t >= skip:
+                bpm.append(st.bpm)
+        ok = valid & np.isfinite(est) & (np.arange(e.frames) >= skip)
+        err = np.abs((est[ok] - ph_ref[ok] + 0.5) % 1.0 - 0.5)
+        errs.append(err)
+        r = float(np.median(bpm)) if bpm else float("nan")
+        ratio = r / e.bpm
+        within = abs(ratio - 1) < 0.04
+        octave = (not within) and any(abs(ratio / k - 1) < 0.04 for k in (0.5, 2.0, 1 / 3, 3.0, 2 / 3, 1.5))
+        rows.append({"id": e.id, "bpm": round(e.bpm, 2), "tracker_bpm": round(r, 2), "within_4pct": within,
+                     "octave": octave, "phase_err": _r(err.mean()) if len(err) else None})
+    n = max(1, len(rows))
+    allerr = np.concatenate(errs) if errs else np.zeros(0)
+    return {"songs": len(rows), "lag_frames": int(lag), "phase_err": _r(allerr.mean()) if len(allerr) else None,
+            "chance_phase_err": 0.25, "within_4pct": _r(sum(r["within_4pct"] for r in rows) / n),
             "octave": _r(sum(r["octave"] for r in rows) / n),
             "other": _r(sum(not r["within_4pct"] and not r["octave"] for r in rows) / n), "per_song": rows}
 

@@ -213,7 +213,7 @@ def handler(args: argparse.Namespace) -> int:
 
         import torch
 
-        from core.eval.recorded import middle_excerpts, music_probe_recorded, recorded_eval
+        from core.eval.recorded import beat_tracker_probe, middle_excerpts, music_probe_recorded, recorded_eval
 
         torch.set_num_threads(max(1, args.threads))
         if args.no_stream and args.synth is None:
@@ -229,7 +229,16 @@ def handler(args: argparse.Namespace) -> int:
                 ctl = base_controls(resolve_bundle(args.checkpoint), ctl)
             res = recorded_eval(args.data, args.checkpoint, args.split, args.excerpt_seconds, ctl, args.seed,
                                 args.max_clips, verbose=not args.json)
+        # the beat tracker that times beat lock, at the shipped latency (the window + the lock's delay)
+        from core.engine import Controls
+        from core.motion.beat_lock import BeatLockParams
+
+        lag = Controls().window + BeatLockParams().delay
+        res["beat_tracker"] = {"recorded": beat_tracker_probe(
+            middle_excerpts(args.data, args.split, args.excerpt_seconds, args.max_clips), lag)}
         if args.synth is not None:
+            res["beat_tracker"]["synth_test"] = beat_tracker_probe(
+                middle_excerpts(args.synth, "test", 20.0, args.max_clips, source=None), lag)  # synth clips: 20-60 s
             res["music_probe"] = music_probe_recorded(args.data, args.synth, args.checkpoint, args.split,
                                                       args.excerpt_seconds, max_songs=args.max_clips,
                                                       train_songs=args.probe_train_songs)
