@@ -11,7 +11,8 @@ from core.motion.skeleton import REST_OFFSETS, rest_joints
 KEYS = {"fid_k", "fid_g", "div_k", "div_g", "div_k_gt", "div_g_gt", "bas", "fsr", "pfc",
         "n_pred_clips", "n_gt_clips", "n_pred_frames", "n_gt_frames", "dropped_columns", "warnings",
         "fid_k_in_place", "hit_depth", "hit_depth_gt", "beat_speed_profile", "beat_speed_profile_gt",
-        "stop_depth", "stop_on_beat", "stop_offset_sd", "stop_depth_gt", "stop_on_beat_gt", "stop_offset_sd_gt"}
+        "stop_depth", "stop_on_beat", "stop_offset_sd", "stop_depth_gt", "stop_on_beat_gt", "stop_offset_sd_gt",
+        "bas_chance", "bas_gain"}
 
 
 def dance_joints(T, seed, J=22):
@@ -83,6 +84,25 @@ def test_beats_come_from_the_npz_without_music_dir(tmp_path):
     r = evaluate_dirs(pred, gt)
     assert r["bas"] is not None and 0 < r["bas"] <= 1
     assert r["fid_k"] == pytest.approx(0.0, abs=1e-3)  # identical sets
+
+
+def test_bas_gain_is_over_another_clips_beats(tmp_path):
+    """Two bodies that slow to a stop on their own beats, half a beat apart: each hits its own music and
+    misses the other's, so the chance level is low and the gain large."""
+    pred, gt = tmp_path / "pred", tmp_path / "gt"
+    pred.mkdir()
+    gt.mkdir()
+    T, t = 240, np.arange(240)
+    for i, s in enumerate((0, 15)):
+        ph = (t - s) / 30  # walks forward, its speed 1 - cos(2 pi ph): zero on each of its beats only
+        root = np.stack([0.1 * (ph - np.sin(2 * np.pi * ph) / (2 * np.pi)), 0.93 + 0.0 * t, 0.0 * t], axis=1)
+        m = Motion(rotations=np.repeat(np.eye(3)[None, None], T, axis=0).repeat(22, axis=1), root=root,
+                   offsets=REST_OFFSETS, beats=np.arange(s, T, 30))
+        save_motion(pred / f"c{i}.npz", m)
+        save_motion(gt / f"c{i}.npz", m)
+    r = evaluate_dirs(pred, gt)
+    assert r["bas"] > 0.8 and r["bas_chance"] < 0.3
+    assert r["bas_gain"] == pytest.approx(r["bas"] - r["bas_chance"])
 
 
 def test_wrong_npy_shape_is_a_clear_error(dirs, tmp_path):

@@ -150,7 +150,8 @@ def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Pat
     """All metrics for the clips in ``pred_dir`` against those in ``gt_dir`` (see module doc).
 
     Keys: ``fid_k``, ``fid_g``, ``div_k``, ``div_g``, ``div_k_gt``, ``div_g_gt``, ``bas``, ``fsr``,
-    ``pfc`` (float or None), ``hit_depth`` / ``hit_depth_gt`` and ``beat_speed_profile`` /
+    ``pfc`` (float or None), ``bas_chance`` (each clip's motion against the next clip's beats) and
+    ``bas_gain`` (``bas`` minus it), ``hit_depth`` / ``hit_depth_gt`` and ``beat_speed_profile`` /
     ``beat_speed_profile_gt`` (``metrics.beat_speed_profile``: the speed folded on the beat, and
     its min over max; what BAS's motion beats are made of), ``stop_depth`` / ``stop_on_beat`` /
     ``stop_offset_sd`` and their ``_gt`` (``metrics.stop_timing_summary``: the same curve per beat
@@ -258,6 +259,16 @@ def evaluate_dirs(pred_dir: str | Path, gt_dir: str | Path, music_dir: str | Pat
     out["bas"] = float(np.mean(scores)) if scores else None
     if not scores:
         warns.append("BAS: no clip could be scored: bas is null")
+    # The chance level: each clip's motion against the next scored clip's beats. A dance that
+    # moves on every frame scores well against any beats; the gain over this is what hears them.
+    chance = []
+    for i, (joints, _) in enumerate(scored if len(scored) > 1 else ()):
+        try:
+            chance.append(M.clip_bas(joints, scored[(i + 1) % len(scored)][1], proto))
+        except ValueError:
+            pass
+    out["bas_chance"] = float(np.mean(chance)) if chance else None
+    out["bas_gain"] = out["bas"] - out["bas_chance"] if chance else None
     # Why BAS is what it is: how deeply the speed dips on the beat, pred on the beats BAS used,
     # GT on the beats its clips carry.
     for suffix, clips in (("", scored), ("_gt", [(j, b) for j, b in gt if b is not None])):
