@@ -2,7 +2,8 @@
 
 One studio and one page for the module: the page connects, the avatar dances, Mute stills it
 and un-mute brings it back, a slider reaches the engine, an uploaded WAV plays, a non-audio
-upload is refused on the page (its message shown as text, not markup), a browser that leaves
+upload is refused on the page (its message shown as text, not markup), a held-out recorded
+song uploaded is danced to on its beats, a browser that leaves
 in the middle of an upload leaves the button usable for the next one, and a screenshot is
 taken (into the test's own folder: the README's pictures come from
 ``python -m studio.bench --screenshot docs/studio.png``).
@@ -210,6 +211,68 @@ def test_a_browser_that_leaves_mid_upload_does_not_block_the_next_upload(studio,
         second.close()
 
 
+HELD_OUT = "fretsonfire-songs-muldjord"  # a package of the recorded test split (28 MB): never trained on
+
+
+def held_out_song(tmp_path) -> tuple[Path, float]:
+    """The middle 30 s of the held-out package's first song below 135 bpm (librosa's tempo), as
+    a WAV, fetched by name if the cache lacks it; the test is skipped, saying why, if it cannot
+    be had. (Above 135 bpm beat lock hits every other beat; the recorded-music record scores
+    those songs apart.)"""
+    import librosa
+
+    from core.data.songs import DEFAULT_CACHE, fetch_packages, find_songs, load_song
+
+    root = DEFAULT_CACHE / "pkg" / HELD_OUT
+    if not root.is_dir():
+        try:
+            fetch_packages([HELD_OUT], DEFAULT_CACHE)
+        except Exception as e:  # no apt-get, no network: nothing to upload
+            pytest.skip(f"the held-out song package {HELD_OUT} could not be fetched ({e}); "
+                        f"`discoforcing data fetch-music --packages {HELD_OUT}` fetches it")
+    for song in find_songs([root]):
+        y = load_song(song, 30.0)[0]
+        bpm = float(np.atleast_1d(librosa.beat.beat_track(y=y, sr=SR(), hop_length=HOP())[0])[0])
+        if bpm < 135.0:
+            path = tmp_path / f"{song.id.split('__')[-1]}.wav"
+            sf.write(path, y, SR())
+            return path, bpm
+    pytest.skip(f"{HELD_OUT} has no song below 135 bpm")
+
+
+def test_an_uploaded_recorded_song_is_danced_to_on_its_beats(studio, page, tmp_path):
+    # A user's song that no one here made: the body's speed dips (motion beats) must fall on
+    # the song's own beats (librosa's offline tracker on what was played), well above the same
+    # motion against those beats moved half a beat.
+    import librosa
+
+    from core.eval.metrics import clip_bas, get_protocol
+
+    path, bpm = held_out_song(tmp_path)
+    eng, got = studio.source, []
+    with panel_only(page):
+        page.locator("input[type=file]").first.set_input_files(str(path), timeout=300_000)
+        assert wait_for(lambda: studio.current is not None and studio.current.name == path.stem, timeout=60)
+        time.sleep(3.0)  # the tracker settles on the new tempo
+        # each frame dances to the music frame heard latency frames before the newest one
+        unsubscribe = eng.subscribe(lambda f: got.append((int(eng.tau) - 1 - int(eng.latency_frames),
+                                                          np.asarray(f.joints))))
+        time.sleep(20.0)
+        if callable(unsubscribe):
+            unsubscribe()
+    k = np.array([a for a, _ in got])
+    assert len(k) > 500 and np.all(np.diff(k) == 1), "one frame per music frame, none dropped"
+    joints = np.stack([j for _, j in got])
+    played = studio.program.read(int(k[0]) * HOP(), len(k) * HOP())
+    _, beats = librosa.beat.beat_track(y=np.asarray(played, np.float32), sr=SR(), hop_length=HOP())
+    beats = np.asarray(beats, np.int64)
+    half = int(round(np.median(np.diff(beats)) / 2))
+    P = get_protocol("bailando")
+    own, off = clip_bas(joints, beats, P), clip_bas(joints, beats + half, P)
+    print(f"{path.stem} ({bpm:.0f} bpm): BAS {own:.3f} on its beats, {off:.3f} half a beat off")
+    assert own > 0.4 and own - off > 0.1, f"BAS {own:.3f} on the song's beats, {off:.3f} half a beat off"
+
+
 def test_screenshot(studio, page, tmp_path):
     from studio.browser import screenshot
 
@@ -221,3 +284,9 @@ def SR() -> int:
     from studio.audio import SR as sr
 
     return sr
+
+
+def HOP() -> int:
+    from studio.audio import HOP as hop
+
+    return hop
