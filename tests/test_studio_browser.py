@@ -211,6 +211,13 @@ def test_a_browser_that_leaves_mid_upload_does_not_block_the_next_upload(studio,
         second.close()
 
 
+def test_screenshot(studio, page, tmp_path):
+    from studio.browser import screenshot
+
+    out = screenshot(studio, page, tmp_path / "studio.png")
+    assert out.stat().st_size > 20_000
+
+
 HELD_OUT = "fretsonfire-songs-muldjord"  # a package of the recorded test split (28 MB): never trained on
 
 
@@ -240,7 +247,7 @@ def held_out_song(tmp_path) -> tuple[Path, float]:
     pytest.skip(f"{HELD_OUT} has no song below 135 bpm")
 
 
-def test_an_uploaded_recorded_song_is_danced_to_on_its_beats(studio, page, tmp_path):
+def test_an_uploaded_recorded_song_is_danced_to_on_its_beats(studio, browser, tmp_path):
     # A user's song that no one here made: the body's speed dips (motion beats) must fall on
     # the song's own beats (librosa's offline tracker on what was played), well above the same
     # motion against those beats moved half a beat.
@@ -250,34 +257,44 @@ def test_an_uploaded_recorded_song_is_danced_to_on_its_beats(studio, page, tmp_p
 
     path, bpm = held_out_song(tmp_path)
     eng, got = studio.source, []
-    with panel_only(page):
-        page.locator("input[type=file]").first.set_input_files(str(path), timeout=300_000)
-        assert wait_for(lambda: studio.current is not None and studio.current.name == path.stem, timeout=60)
-        time.sleep(3.0)  # the tracker settles on the new tempo
-        # each frame dances to the music frame heard latency frames before the newest one
-        unsubscribe = eng.subscribe(lambda f: got.append((int(eng.tau) - 1 - int(eng.latency_frames),
-                                                          np.asarray(f.joints))))
-        time.sleep(20.0)
-        if callable(unsubscribe):
-            unsubscribe()
+    page = open_page(browser, studio.url)  # its own page, closed after: the shared one stays as it was
+    try:
+        with panel_only(page):
+            page.locator("input[type=file]").first.set_input_files(str(path), timeout=300_000)
+            assert wait_for(lambda: studio.current is not None and studio.current.name == path.stem, timeout=60)
+            time.sleep(3.0)  # the tracker settles on the new tempo
+            # each frame with the music frame it dances to (as Studio._on_frame counts it: the
+            # frame's own index counts from the stream's start, not the timeline's)
+            unsubscribe = eng.subscribe(lambda f: got.append((int(eng.tau) - 1 - int(eng.latency_frames),
+                                                              np.asarray(f.joints))))
+            sound: dict[int, np.ndarray] = {}  # what was played, read as it goes: the program's history is bounded
+            t_end = time.time() + 22.0
+            while time.time() < t_end:
+                time.sleep(2.0)
+                ks = [a for a, _ in list(got)]
+                lo, hi = (max(sound) + 1 if sound else (ks[0] if ks else 0)), (ks[-1] if ks else -1)
+                if hi >= lo:
+                    clip = studio.program.read(lo * HOP(), (hi - lo + 1) * HOP())
+                    sound.update({kk: clip[i * HOP():(i + 1) * HOP()] for i, kk in enumerate(range(lo, hi + 1))})
+            if callable(unsubscribe):
+                unsubscribe()
+    finally:
+        page.close()
+    got = [g for g in got if g[0] in sound]
     k = np.array([a for a, _ in got])
     assert len(k) > 500 and np.all(np.diff(k) == 1), "one frame per music frame, none dropped"
     joints = np.stack([j for _, j in got])
-    played = studio.program.read(int(k[0]) * HOP(), len(k) * HOP())
+    played = np.concatenate([sound[a] for a, _ in got])
     _, beats = librosa.beat.beat_track(y=np.asarray(played, np.float32), sr=SR(), hop_length=HOP())
     beats = np.asarray(beats, np.int64)
+    rms = float(np.sqrt(np.mean(np.square(played))))
+    assert len(beats) >= 8, (f"librosa found {len(beats)} beats in the {len(played) / SR():.1f} s played "
+                             f"(RMS {rms:.4f}, music frames {k[0]}..{k[-1]}, track {studio.current.name})")
     half = int(round(np.median(np.diff(beats)) / 2))
     P = get_protocol("bailando")
     own, off = clip_bas(joints, beats, P), clip_bas(joints, beats + half, P)
     print(f"{path.stem} ({bpm:.0f} bpm): BAS {own:.3f} on its beats, {off:.3f} half a beat off")
     assert own > 0.4 and own - off > 0.1, f"BAS {own:.3f} on the song's beats, {off:.3f} half a beat off"
-
-
-def test_screenshot(studio, page, tmp_path):
-    from studio.browser import screenshot
-
-    out = screenshot(studio, page, tmp_path / "studio.png")
-    assert out.stat().st_size > 20_000
 
 
 def SR() -> int:
