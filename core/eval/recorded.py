@@ -232,15 +232,24 @@ def song_tempo(encoder: Any, excerpts: Sequence[Excerpt], skip_seconds: float = 
     for e in excerpts:
         feats = encoder.encode_offline(e.audio)
         r = float(np.median(encoder.tempo_readout(feats)[int(skip_seconds * FPS):]))
-        ratio = r / e.bpm
-        ok = abs(ratio - 1) < 0.04
-        octave = (not ok) and any(abs(ratio / k - 1) < 0.04 for k in (0.5, 2.0, 1 / 3, 3.0, 2 / 3, 1.5))
-        rows.append({"id": e.id, "bpm": round(e.bpm, 2), "readout_bpm": round(r, 2), "within_4pct": ok,
-                     "octave": octave})
-    n = len(rows)
-    return {"songs": n, "within_4pct": _r(sum(r["within_4pct"] for r in rows) / n),
-            "octave": _r(sum(r["octave"] for r in rows) / n),
-            "other": _r(sum(not r["within_4pct"] and not r["octave"] for r in rows) / n), "per_song": rows}
+        rows.append({"id": e.id, "bpm": round(e.bpm, 2), "readout_bpm": round(r, 2), **_tempo_class(r, e.bpm)})
+    return {"songs": len(rows), **_tempo_shares(rows), "per_song": rows}
+
+
+def _tempo_class(estimate: float, bpm: float) -> dict[str, bool]:
+    """Within 4 % of ``bpm``, or an octave off (within 4 % of half, double, a third, three
+    times, two thirds or one and a half times it)."""
+    ratio = estimate / bpm
+    ok = abs(ratio - 1) < 0.04
+    octave = (not ok) and any(abs(ratio / k - 1) < 0.04 for k in (0.5, 2.0, 1 / 3, 3.0, 2 / 3, 1.5))
+    return {"within_4pct": ok, "octave": octave}
+
+
+def _tempo_shares(rows: Sequence[dict[str, Any]]) -> dict[str, float]:
+    """The share of songs within 4 %, an octave off, and other."""
+    n = max(1, len(rows))
+    return {"within_4pct": _r(sum(r["within_4pct"] for r in rows) / n), "octave": _r(sum(r["octave"] for r in rows) / n),
+            "other": _r(sum(not r["within_4pct"] and not r["octave"] for r in rows) / n)}
 
 
 def beat_tracker_probe(excerpts: Sequence[Excerpt], lag: int, skip_seconds: float = 2.0) -> dict[str, Any]:
@@ -269,17 +278,11 @@ def beat_tracker_probe(excerpts: Sequence[Excerpt], lag: int, skip_seconds: floa
         err = np.abs((est[ok] - ph_ref[ok] + 0.5) % 1.0 - 0.5)
         errs.append(err)
         r = float(np.median(bpm)) if bpm else float("nan")
-        ratio = r / e.bpm
-        within = abs(ratio - 1) < 0.04
-        octave = (not within) and any(abs(ratio / k - 1) < 0.04 for k in (0.5, 2.0, 1 / 3, 3.0, 2 / 3, 1.5))
-        rows.append({"id": e.id, "bpm": round(e.bpm, 2), "tracker_bpm": round(r, 2), "within_4pct": within,
-                     "octave": octave, "phase_err": _r(err.mean()) if len(err) else None})
-    n = max(1, len(rows))
+        rows.append({"id": e.id, "bpm": round(e.bpm, 2), "tracker_bpm": round(r, 2), **_tempo_class(r, e.bpm),
+                     "phase_err": _r(err.mean()) if len(err) else None})
     allerr = np.concatenate(errs) if errs else np.zeros(0)
     return {"songs": len(rows), "lag_frames": int(lag), "phase_err": _r(allerr.mean()) if len(allerr) else None,
-            "chance_phase_err": 0.25, "within_4pct": _r(sum(r["within_4pct"] for r in rows) / n),
-            "octave": _r(sum(r["octave"] for r in rows) / n),
-            "other": _r(sum(not r["within_4pct"] and not r["octave"] for r in rows) / n), "per_song": rows}
+            "chance_phase_err": 0.25, **_tempo_shares(rows), "per_song": rows}
 
 
 def music_probe_recorded(corpus_dir: str | Path, synth_corpus: str | Path, checkpoint=None, split: str = "test",
