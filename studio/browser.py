@@ -50,16 +50,17 @@ def hide_webgl_warning(page) -> None:
     } }""")
 
 
-def screenshot(studio, page, path: str | Path, settle_s: float = 3.0) -> Path:
+def screenshot(studio, page, path: str | Path, settle_s: float = 3.0, timeout_s: float = 180.0) -> Path:
     """A still picture of the page (software WebGL blurs a scene that changes every frame,
-    so the scene is held for the shot)."""
+    so the scene is held for the shot). A software-rendered frame on a busy 2-core machine
+    can take well over Playwright's default 30 s, hence ``timeout_s``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     hide_webgl_warning(page)
     studio.stage.hold = True
     try:
         time.sleep(settle_s)
-        page.screenshot(path=str(path))
+        page.screenshot(path=str(path), timeout=timeout_s * 1e3)
     finally:
         studio.stage.hold = False
     return path

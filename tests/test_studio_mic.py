@@ -92,9 +92,11 @@ def test_the_microphone_hears_a_song_and_the_avatar_dances_then_stands_in_silenc
         assert wait_for(lambda: studio.mic is not None, timeout=10), "the studio listens to the microphone"
         page.wait_for_function("document.body.innerText.includes('microphone')", timeout=10_000)
 
-        # Silence first: nothing plays into the microphone.
-        time.sleep(2.0)
-        assert heard_level(studio) < 1e-3, "the engine hears silence while nothing plays"
+        # Silence first: nothing plays into the microphone. (Waited for, not slept: heard_level
+        # reads at the engine's own music time, which on a loaded machine trails the switch.)
+        assert wait_for(lambda: heard_level(studio) < 1e-3, timeout=15), (
+            f"the engine hears silence while nothing plays (level {heard_level(studio):.4f})")
+        time.sleep(1.0)
         still_before = movement(studio, 1.5)
 
         player = pulse.play(SONG)
