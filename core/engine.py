@@ -16,7 +16,7 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 import torch
@@ -495,3 +495,28 @@ def thread_priority(rt_priority: int = 10) -> str:
     except (OSError, ValueError) as e:
         return f"normal (real-time scheduling refused: {getattr(e, 'strerror', None) or e})"
     return f"real-time (SCHED_RR {int(rt_priority)})"
+
+
+def share_realtime(threads: Iterable[threading.Thread], rt_priority: int = 5) -> dict[str, str]:
+    """Give ``threads`` (the engine's neighbours in this Python process: the web server, the
+    robot, the studio loop) real-time round-robin scheduling at ``rt_priority``, below the
+    engine's. They hold the GIL the engine thread needs: at normal priority, a busy machine
+    (a software-rendered browser page) takes the core from them while they hold it, and the
+    real-time engine waits asleep for a thread that does not run, for hundreds of ms
+    (``docs/experiments/studio_soak.md``). At real-time priority they run until they let go of
+    the GIL. Where the OS refuses, nothing changes. Returns each thread's name -> what it got."""
+    got = {}
+    for t in threads:
+        tid = getattr(t, "native_id", None)
+        if tid is None or not t.is_alive():
+            continue
+        if not hasattr(os, "sched_setscheduler") or not hasattr(os, "SCHED_RR"):
+            got[t.name] = "normal (real-time scheduling is not available on this OS)"
+            continue
+        try:
+            if os.sched_getscheduler(tid) != os.SCHED_RR:
+                os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(int(rt_priority)))
+            got[t.name] = f"real-time (SCHED_RR {os.sched_getparam(tid).sched_priority})"
+        except (OSError, ValueError) as e:
+            got[t.name] = f"normal (real-time scheduling refused: {getattr(e, 'strerror', None) or e})"
+    return got

@@ -75,6 +75,7 @@ class Studio:
         self._lock = threading.RLock()
         self.errors: collections.deque[str] = collections.deque(maxlen=30)
         self.events: collections.deque[tuple[float, str]] = collections.deque(maxlen=50)
+        self.thread_priorities: dict[str, str] = {}  # the engine's neighbours (_share_engine_priority)
         self._hist: collections.deque[tuple] = collections.deque(maxlen=HISTORY)
         self._shown_times: collections.deque[float] = collections.deque(maxlen=90)
         self._latest: Any = None
@@ -332,10 +333,26 @@ class Studio:
         self.ticks.add(music_frame, float(frame.tick_ms))
         self._hist.append((self._music_time, max(level, -60.0), 0.0 if silent else frame.beat_phase, frame.tick_ms))
 
+    def _share_engine_priority(self) -> None:
+        """With a real-time engine thread, the process's other threads (the web server, the
+        robot, this loop, threads started later) run real-time too, below it: they hold the
+        GIL it needs (``core.engine.share_realtime``). The main thread is left as it is."""
+        if not str(getattr(self.source, "priority", "") or "").startswith("real-time"):
+            return
+        from core.engine import share_realtime
+
+        engine = getattr(self.source, "_thread", None)
+        others = [t for t in threading.enumerate() if t is not threading.main_thread() and t is not engine]
+        self.thread_priorities.update(share_realtime(others))
+
     def _loop(self) -> None:
         next_panel = 0.0
+        next_priority = 0.0
         while not self._stop.is_set():
             try:
+                if time.monotonic() >= next_priority:  # threads start later too (the robot, a demo)
+                    next_priority = time.monotonic() + 5.0
+                    self._share_engine_priority()
                 frame = self._latest
                 if frame is not None and frame is not self._shown:
                     silent = self._level < SILENCE_DB or bool(self.source.controls.muted)
