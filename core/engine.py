@@ -184,6 +184,7 @@ class Engine:
         self._pending_reset = False
         self._encoders: dict[str, Any] = {}
         self.tracker = BeatTracker()
+        self._program_events = 0  # program events seen (a source switch tells the tracker: a new song)
         self.beat_lock = BeatLock(self._beat_lock_params(self._controls))
         self._build_stream(self._controls)
 
@@ -334,6 +335,8 @@ class Engine:
             c = np.asarray(self.enc_stream.step(samples), dtype=np.float32)
             readout = self.enc_stream.readout()
             self.tracker.lag = self.latency_frames  # the tracker answers for the frame being shown
+            if self._new_song_starts(tau):
+                self.tracker.new_song()
             self.tracker.step(samples)
         except Exception as e:
             self._error(f"music: {e}")
@@ -362,6 +365,22 @@ class Engine:
         for f in frames:
             self._publish(f)
         return frames
+
+    def _new_song_starts(self, tau: int) -> bool:
+        """Whether the program switched source (a track, an upload, the microphone) within or
+        before music frame ``tau``, since the last tick that looked: read when that audio is
+        consumed, so what the tracker does stays causal in music time."""
+        events = getattr(self.program, "events", None)
+        if not callable(events):
+            return False
+        end = (tau + 1) * HOP
+        new = False
+        for e in events(self._program_events):
+            if e.sample >= end:
+                break
+            self._program_events += 1
+            new = new or (e.kind == "switch" and e.sample > 0)
+        return new
 
     def _decode(self, z: np.ndarray, index: int) -> dict:
         """One frame's normalized latent -> VAE (causal, streaming) -> 272-D -> heading

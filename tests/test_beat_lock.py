@@ -44,6 +44,23 @@ def test_the_tracker_finds_a_click_tracks_tempo_and_beats(bpm):
     assert np.mean(off <= 2.0) >= 0.8, off
 
 
+def test_a_fast_tempo_is_read_finer_than_the_frame_grid():
+    # 185 bpm is 9.7 frames a beat: the autocorrelation's peak snaps to 10 frames (180 bpm)
+    # unless the period is refined on its multiples, and the beats then drift 0.3 frames a beat
+    y = clicks(185.0, 12.0)
+    tempo = {}
+    for refine in (False, True):
+        states, _ = track_with(y, refine=refine)
+        tempo[refine] = float(np.median([s.bpm for s in states if s.frame > 6 * FPS]))
+    assert abs(tempo[True] / 185.0 - 1) < 0.015, tempo
+    assert abs(tempo[False] / 185.0 - 1) > 0.02, tempo  # what the frame grid alone gives
+
+
+def track_with(audio: np.ndarray, **kw) -> tuple[list, BeatTracker]:
+    tr = BeatTracker(lag=13, **kw)
+    return [tr.step(audio[i * HOP:(i + 1) * HOP]) for i in range(len(audio) // HOP)], tr
+
+
 def test_the_tracker_is_causal_and_hears_silence_ahead():
     y = clicks(120.0, 8.0)
     z = y.copy()
@@ -53,6 +70,47 @@ def test_the_tracker_is_causal_and_hears_silence_ahead():
     sb, tb = track(z)
     assert sa[:cut] == sb[:cut]  # the audio after the cut changes nothing before it
     assert tb.silent(cut + 2, 4, -50.0) and not tb.silent(cut - 20, 4, -50.0)
+
+
+def _relock_frames(new_song: bool, a_bpm: float = 90.0, b_bpm: float = 140.0) -> tuple[int | None, list]:
+    """Frames after a switch from a click track at ``a_bpm`` to one at ``b_bpm`` until the tracker's
+    tempo stays within 4 % of B's (or half of it) and its reported beats lie on B's clicks."""
+    a, b = clicks(a_bpm, 10.0), clicks(b_bpm, 10.0, offset_s=0.23, seed=1)
+    y = np.concatenate([a, b])
+    switch = len(a) // HOP
+    tr = BeatTracker(lag=13)
+    states = []
+    for i in range(len(y) // HOP):
+        if new_song and i == switch:
+            tr.new_song()
+        states.append(tr.step(y[i * HOP:(i + 1) * HOP]))
+    ok = [abs(s.bpm / b_bpm - 1) < 0.04 or abs(2 * s.bpm / b_bpm - 1) < 0.04 for s in states]
+    for i in range(switch, len(ok)):
+        if all(ok[i:]):
+            return i - switch, states[switch:]
+    return None, states[switch:]
+
+
+def test_told_of_a_new_song_the_tracker_hears_its_tempo_within_three_seconds():
+    told, states = _relock_frames(True)
+    untold, _ = _relock_frames(False)
+    assert told is not None and told <= 3 * FPS, told
+    assert untold is None or untold > told  # the 8-s window of the old song holds it back
+    # and it beats on B's clicks (13 frames behind the audio head, shown frames after the switch)
+    truth = (0.23 + np.arange(0, 10, 60.0 / 140.0)) * FPS
+    beats = np.array([s.frame - 10 * FPS for s in states if s.beat and s.frame >= 10 * FPS + 4 * FPS])
+    off = np.min(np.abs(beats[:, None] - truth[None, :]), axis=1)
+    assert len(beats) >= 8 and np.mean(off <= 2.0) >= 0.8, off
+
+
+def test_frames_before_a_switch_keep_the_old_songs_beats():
+    y = clicks(120.0, 6.0)
+    tr = BeatTracker(lag=13)
+    for i in range(len(y) // HOP):
+        tr.step(y[i * HOP:(i + 1) * HOP])
+    before = [tr.phase_at(f) for f in range(tr.frame - 12, tr.frame - 3)]
+    tr.new_song()
+    assert [tr.phase_at(f) for f in range(tr.frame - 12, tr.frame - 3)] == before
 
 
 def _pose(t: float) -> dict:

@@ -86,6 +86,22 @@ def test_frames_before_tau_do_not_change_when_later_audio_changes(bundle, encode
     assert any(not np.array_equal(x.joints, y.joints) for (t, x), (_, y) in zip(fa, fb) if t > tau)
 
 
+def test_a_source_switch_tells_the_beat_tracker_when_its_audio_is_consumed(bundle, monkeypatch):
+    from core.audio.beat_tracker import BeatTracker
+
+    e = engine_for(bundle, music(4.0), beat_lock=0.9)
+    told = []
+    monkeypatch.setattr(BeatTracker, "new_song", lambda self: told.append(self.frame + 1))
+    for _ in range(30):
+        e.tick()
+    e.program.ensure(45 * HOP)  # the program renders ahead of the engine, as the studio's output does
+    e.program.set_source(ArraySource(music(4.0, 1)))  # the new source starts at sample 45 * HOP
+    for _ in range(30):
+        e.tick()
+        assert told == ([] if e.tau <= 45 else [45])  # not before its audio reaches the engine
+    assert told == [45]
+
+
 def test_same_seed_same_frames(bundle):
     a = music(2.0)
     f1 = engine_for(bundle, a, seed=5).run_offline(40)

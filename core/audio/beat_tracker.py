@@ -20,6 +20,12 @@ near-silent bands flicker and on some tracks the tempo locked at 2/3 of the beat
 sit one frame before librosa's offline ones (its frames end where librosa's are centred), on
 synthesized and recorded training songs alike, so they are read ``offset`` (1) frame later.
 
+*A new song* (``new_song``, which the engine calls when the program switches source): the
+tempo is then read from the new song's audio only, with the window spanning what has been
+heard of it, once ``min_new_s`` of it has been heard (the old tempo holds until then); the
+beat path starts afresh on the new onsets, and frames before the switch keep the old song's
+beats. Without it the 8-s tempo window holds the old song for seconds after a switch.
+
 ``step(HOP samples)`` returns the beat phase of the shown frame in [0, 1) (0 on a beat) and
 whether a beat falls on it. Everything is hand-written numpy because it must run per frame on
 the audio heard so far, in well under a millisecond; librosa's own tracker (2-4 ms a call on a
@@ -56,7 +62,8 @@ class BeatTracker:
     """Online Ellis DP on a log-mel flux onset envelope; see the module docstring."""
 
     def __init__(self, lag: int = 10, tightness: float = 100.0, low_weight: float = 0.0, top_db: float | None = 80.0,
-                 offset: int = 1) -> None:
+                 offset: int = 1, min_new_s: float = 2.0,
+                 refine: bool = False) -> None:
         if lag < 0:
             raise ValueError(f"lag must be >= 0 frames, got {lag}")
         self.lag = int(lag)
@@ -64,6 +71,8 @@ class BeatTracker:
         self.low_weight = float(low_weight)
         self.top_db = top_db
         self.offset = int(offset)
+        self.min_new = max(1, int(round(min_new_s * FPS)))
+        self.refine = bool(refine)
         self.t = _tables()
         self._hann = np.hanning(HISTORY)
         self._prior = np.exp(self.t.log_prior)
@@ -84,7 +93,25 @@ class BeatTracker:
         self._scale = 1.0  # running onset scale (the DP wants a unit-free envelope)
         self.frame = -1
         self._last_phase = 0.0  # the shown frame's phase one frame ago
+        self._song_start = 0  # first frame of the song now playing (new_song)
+        self._switched = False  # a new_song since the stream began (the start-up is left as it was)
+        self._old_beats: list[int] = []  # the previous song's beats, for frames before _song_start
         self._state = BeatState(-self.lag - 1, 0.0, False, 120.0, self._period, 0.0, -120.0)
+
+    def new_song(self) -> None:
+        """The next frame ``step`` gets starts a new song (a track switch, an upload, the
+        microphone): forget the old song's tempo evidence and beat path. Frames before the
+        switch (still to be shown, ``lag`` behind) keep the old song's beats."""
+        start = self.frame + 1
+        self._old_beats = [b for b in self._beats if b < start]
+        self._song_start = start
+        self._switched = True
+        self._env_full[:] = 0.0
+        self._ac_smooth = None
+        self._cum[:] = 0.0
+        self._link[:] = -1
+        self._beats = []
+        self._ref_db = -100.0
 
     # ----------------------------------------------------------------- per frame
     def step(self, new_samples: np.ndarray) -> BeatState:
@@ -134,13 +161,33 @@ class BeatTracker:
         full-band envelope (the low-band weighting that places beats well picks the wrong
         octave more often), averaged over time, times its log-normal prior around 120 bpm."""
         t = self.t
-        o = (self._env_full - self._env_full.mean()) * self._hann
-        n = len(o)
+        heard = self.frame - self._song_start + 1  # frames of the song now playing
+        if self._switched and heard < min(self.min_new, HISTORY):
+            return self._period  # too little of a new song yet: the old tempo holds
+        n = len(self._env_full)
+        if not self._switched or heard >= n:
+            o = (self._env_full - self._env_full.mean()) * self._hann
+        else:  # the window spans what has been heard of this song
+            o = np.zeros(n)
+            seg = self._env_full[n - heard:]
+            o[n - heard:] = (seg - seg.mean()) * np.hanning(heard)
         ac = np.fft.irfft(np.abs(np.fft.rfft(o, 2 * n)) ** 2)[:n]
         ac = ac / (ac[0] + 1e-9)
         self._ac_smooth = ac if self._ac_smooth is None else 0.9 * self._ac_smooth + 0.1 * ac
-        score = _interp(np.maximum(self._ac_smooth, 0.0), t.periods) * self._prior
-        return float(t.periods[int(np.argmax(score))])
+        ac = np.maximum(self._ac_smooth, 0.0)
+        score = _interp(ac, t.periods) * self._prior
+        k = int(np.argmax(score))
+        if not self.refine:
+            return float(t.periods[k])
+        # refine (off by default): at 30 frames/s a fast beat's period falls between two lags,
+        # and the interpolated autocorrelation peaks at the whole lag (185 bpm, 9.7 frames,
+        # reads as 180 bpm). The metrical level stays the one chosen above; the period is
+        # refined within 6 % of it on the comb of its first four multiples. It raised tempo
+        # accuracy on the recorded tuning songs (70 -> 78 % within 4 %) but lowered BAS on the
+        # recorded test songs (0.532 -> 0.517): docs/experiments/switch-relock.md.
+        near = np.flatnonzero(np.abs(t.periods / t.periods[k] - 1.0) <= 0.06)
+        comb = np.mean([_interp(ac, t.periods[near] * m) for m in range(1, 5)], axis=0)
+        return float(t.periods[near[int(np.argmax(comb))]])
 
     def _dp_step(self, o: float) -> None:
         P = self._period
@@ -190,7 +237,7 @@ class BeatTracker:
         P = self._period
         # the path's last beat or two near the audio head are not settled yet; a beat counts
         # once 3 frames of audio after it have been heard
-        beats = [b + self.offset for b in self._beats if b <= self.frame - 3]
+        beats = [b + self.offset for b in self._old_beats + self._beats if b <= self.frame - 3]
         prev = [b for b in beats if b <= frame]
         nxt = [b for b in beats if b > frame]
         if prev:
