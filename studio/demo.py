@@ -1,5 +1,7 @@
 """The music transition demo: a track, an abrupt switch to another tempo and style mid-phrase,
-a mute, the music back. Runs on its own thread against two callbacks of the app."""
+a mute, the music back. Runs on its own thread against two callbacks of the app;
+``measure_relock`` plays the same script through the engine offline and says how many beats
+of the new track pass before the dance is on them."""
 from __future__ import annotations
 
 import threading
@@ -78,3 +80,50 @@ class DemoRunner:
         finally:
             if self._on_done is not None:
                 self._on_done()
+
+
+def measure_relock(checkpoint=None, seeds=range(6), tracks: list[Track] | None = None) -> dict:
+    """The demo's script (``script(*pick_tracks(tracks))``, the shipped demo tracks by default)
+    through the engine on a virtual clock, once per sampling seed: after the switch, how many
+    of the second track's beats (librosa's offline beats of it) pass before three consecutive
+    motion beats each lie within 3 frames of one (``core.eval.streaming.beat_realign``), and
+    the same against those beats moved half a beat (what chance gives). The engine, controls
+    and program are the studio's; only the clock is virtual."""
+    import librosa
+    import numpy as np
+
+    from core.audio.clock import VirtualClock
+    from core.audio.sources import ArraySource
+    from core.engine import Engine, default_controls
+    from core.eval.streaming import beat_realign
+    from core.generate import generate, schedule_events
+    from core.model.bundle import load_bundle
+    from core.timebase import FPS
+    from studio.audio import HOP, SR
+    from studio.tracks import demo_tracks
+
+    first, second = pick_tracks(tracks if tracks is not None else demo_tracks())
+    steps = script(first, second)
+    switch_s = next(s.at_s for s in steps if s.action == "track" and s.at_s > 0)
+    mute_s = next(s.at_s for s in steps if s.action == "mute")
+    unmute_s = next(s.at_s for s in steps if s.action == "unmute")
+    end_s = steps[-1].at_s
+    b = second.samples()
+    _, bt = librosa.beat.beat_track(y=np.asarray(b, np.float32), sr=SR, hop_length=HOP)
+    sw, mu = int(round(switch_s * FPS)), int(round(mute_s * FPS))
+    beats = np.asarray(bt, np.int64) + sw
+    beats = beats[beats < mu]
+    half = int(round(np.median(np.diff(beats)) / 2)) if len(beats) > 1 else 0
+    bundle = load_bundle(checkpoint)
+    rows = []
+    for seed in seeds:
+        eng = Engine(bundle, clock=VirtualClock(), controls=default_controls(bundle, seed=int(seed)))
+        events = schedule_events(2, [switch_s], [(mute_s, unmute_s)])
+        frames, _ = generate(eng, [ArraySource(first.samples()), ArraySource(b)], end_s, events)
+        joints = np.stack([f.joints for f in frames])[:mu].astype(np.float64)
+        rows.append({"seed": int(seed), "realign_beats": beat_realign(joints, beats, sw),
+                     "antiphase": beat_realign(joints, beats + half, sw) if half else None})
+    within = lambda k: sum(r[k] is not None and r[k] <= 2 for r in rows)  # noqa: E731
+    return {"first": first.label, "second": second.label, "switch_s": switch_s, "beats_until_mute": int(len(beats)),
+            "runs": len(rows), "within_2_beats": within("realign_beats"), "within_2_beats_antiphase": within("antiphase"),
+            "per_seed": rows}

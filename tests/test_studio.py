@@ -133,6 +133,17 @@ def test_demo_picks_contrasting_tracks_and_runs_its_script():
     assert log[-2:] == [("mute", True), ("mute", False)]
 
 
+def test_the_transition_demo_is_measured_and_the_dance_re_locks_on_the_new_track():
+    from studio.demo import measure_relock
+
+    r = measure_relock(seeds=[0])  # the shipped checkpoint and demo tracks, the studio's engine
+    assert r["runs"] == 1 and r["beats_until_mute"] >= 6, r
+    row = r["per_seed"][0]
+    # on the new track's beats within 3 of them (seed 0; 3 of 6 seeds never were, within the
+    # 6 s before the mute, before the tracker was told of the switch: docs/experiments/switch-relock.md)
+    assert row["realign_beats"] is not None and row["realign_beats"] <= 3, r
+
+
 # --------------------------------------------------------------------------- the app, headless
 @pytest.fixture(scope="module")
 def studio(tmp_path_factory):
