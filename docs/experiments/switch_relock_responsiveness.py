@@ -1,0 +1,42 @@
+"""Re-alignment after an abrupt track switch, with and without the beat tracker told of the
+switch (docs/experiments/switch-relock.md): the report's responsiveness trials
+(``core.eval.responsiveness``) on the shipped checkpoint and defaults, 12 trials per split
+and sampling seed. "untold" is the engine before the switch notice (the tracker is never
+told of a new song). Run from the repository root:
+
+    PYTHONPATH=. python docs/experiments/switch_relock_responsiveness.py OUT.json [SPLIT ...]
+"""
+import json
+import sys
+
+import torch
+
+from core.engine import Engine, default_controls
+from core.eval.responsiveness import responsiveness
+from core.model.bundle import load_bundle
+
+torch.set_num_threads(1)
+bundle = load_bundle(None)
+ctl = default_controls(bundle)
+told = Engine._new_song_starts
+out = {"command": "PYTHONPATH=. python docs/experiments/switch_relock_responsiveness.py OUT.json", "rows": {}}
+splits = sys.argv[2:] or ["test", "val"]
+for split in splits:
+    for seed in (0, 100):
+        for name, fn in (("told", told), ("untold", lambda self, tau: False)):
+            Engine._new_song_starts = fn
+            r = responsiveness(bundle, "data/corpus", ctl, n_trials=12, seed=seed, split=split)
+            ra = r["realign_beats"]["per_trial"]
+            anti = r["realign_beats_antiphase"]["per_trial"]
+            row = {"split": split, "seed": seed, "realign_beats": ra, "antiphase": anti,
+                   "within_2": sum(x is not None and x <= 2 for x in ra),
+                   "within_2_antiphase": sum(x is not None and x <= 2 for x in anti),
+                   "stop_within_1s": sum(x is not None and x <= 1.0 for x in r["stop_s"]["per_trial"]),
+                   "restart_within_1s": sum(x is not None and x <= 1.0 for x in r["restart_s"]["per_trial"]),
+                   "bpm": [(t["bpm_a"], t["bpm_b"]) for t in r["trials"]],
+                   "bas_after": [t["bas_after"] for t in r["trials"]]}
+            out["rows"][f"{split} seed {seed} {name}"] = row
+            print(f"{split} seed {seed} {name}: re-aligned within 2 beats {row['within_2']}/12 "
+                  f"(half a beat off {row['within_2_antiphase']}/12), per trial {ra}", flush=True)
+            json.dump(out, open(sys.argv[1], "w"), indent=1, default=float)
+Engine._new_song_starts = told
