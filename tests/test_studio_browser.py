@@ -222,10 +222,12 @@ HELD_OUT = "fretsonfire-songs-muldjord"  # a package of the recorded test split 
 
 
 def held_out_song(tmp_path) -> tuple[Path, float]:
-    """The middle 30 s of the held-out package's first song below 135 bpm (librosa's tempo), as
+    """The middle 30 s of the held-out package's first song at 90-135 bpm (librosa's tempo), as
     a WAV, fetched by name if the cache lacks it; the test is skipped, saying why, if it cannot
-    be had. (Above 135 bpm beat lock hits every other beat; the recorded-music record scores
-    those songs apart.)"""
+    be had. (Above 135 bpm beat lock hits every other beat, and below 90 a song is often a fast
+    one that librosa reads at half time: armygeddon is 86 bpm on this excerpt and 172 on the
+    recorded-music evaluation's. At half time either parity of the fast beats is on the beat,
+    so "half a beat off" is no chance level there; the recorded-music record scores those apart.)"""
     import librosa
 
     from core.data.songs import DEFAULT_CACHE, fetch_packages, find_songs, load_song
@@ -240,11 +242,11 @@ def held_out_song(tmp_path) -> tuple[Path, float]:
     for song in find_songs([root]):
         y = load_song(song, 30.0)[0]
         bpm = float(np.atleast_1d(librosa.beat.beat_track(y=y, sr=SR(), hop_length=HOP())[0])[0])
-        if bpm < 135.0:
+        if 90.0 <= bpm < 135.0:
             path = tmp_path / f"{song.id.split('__')[-1]}.wav"
             sf.write(path, y, SR())
             return path, bpm
-    pytest.skip(f"{HELD_OUT} has no song below 135 bpm")
+    pytest.skip(f"{HELD_OUT} has no song at 90-135 bpm")
 
 
 def test_an_uploaded_recorded_song_is_danced_to_on_its_beats(studio, browser, tmp_path):
