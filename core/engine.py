@@ -507,10 +507,15 @@ def thread_priority(rt_priority: int = 10) -> str:
     machine (software-rendered browser pages on the same 2 cores) keep it waiting for a core
     for tens of ms (``studio.bench``). Where the OS refuses (no CAP_SYS_NICE / RLIMIT_RTPRIO,
     not Linux), nothing changes. Returns what the thread got, for the page and the logs."""
+    return _request_rr(0, rt_priority)
+
+
+def _request_rr(tid: int, rt_priority: int) -> str:
+    """``SCHED_RR`` at ``rt_priority`` for thread ``tid`` (0: the calling thread); what it got."""
     if not hasattr(os, "sched_setscheduler") or not hasattr(os, "SCHED_RR"):
         return "normal (real-time scheduling is not available on this OS)"
     try:
-        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(int(rt_priority)))
+        os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(int(rt_priority)))
     except (OSError, ValueError) as e:
         return f"normal (real-time scheduling refused: {getattr(e, 'strerror', None) or e})"
     return f"real-time (SCHED_RR {int(rt_priority)})"
@@ -524,18 +529,5 @@ def share_realtime(threads: Iterable[threading.Thread], rt_priority: int = 5) ->
     real-time engine waits asleep for a thread that does not run, for hundreds of ms
     (``docs/experiments/studio_soak.md``). At real-time priority they run until they let go of
     the GIL. Where the OS refuses, nothing changes. Returns each thread's name -> what it got."""
-    got = {}
-    for t in threads:
-        tid = getattr(t, "native_id", None)
-        if tid is None or not t.is_alive():
-            continue
-        if not hasattr(os, "sched_setscheduler") or not hasattr(os, "SCHED_RR"):
-            got[t.name] = "normal (real-time scheduling is not available on this OS)"
-            continue
-        try:
-            if os.sched_getscheduler(tid) != os.SCHED_RR:
-                os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(int(rt_priority)))
-            got[t.name] = f"real-time (SCHED_RR {os.sched_getparam(tid).sched_priority})"
-        except (OSError, ValueError) as e:
-            got[t.name] = f"normal (real-time scheduling refused: {getattr(e, 'strerror', None) or e})"
-    return got
+    return {t.name: _request_rr(t.native_id, rt_priority) for t in threads
+            if getattr(t, "native_id", None) is not None and t.is_alive()}

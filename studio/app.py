@@ -75,7 +75,6 @@ class Studio:
         self._lock = threading.RLock()
         self.errors: collections.deque[str] = collections.deque(maxlen=30)
         self.events: collections.deque[tuple[float, str]] = collections.deque(maxlen=50)
-        self.thread_priorities: dict[str, str] = {}  # the engine's neighbours (_share_engine_priority)
         self._hist: collections.deque[tuple] = collections.deque(maxlen=HISTORY)
         self._shown_times: collections.deque[float] = collections.deque(maxlen=90)
         self._latest: Any = None
@@ -343,7 +342,7 @@ class Studio:
 
         engine = getattr(self.source, "_thread", None)
         others = [t for t in threading.enumerate() if t is not threading.main_thread() and t is not engine]
-        self.thread_priorities.update(share_realtime(others))
+        share_realtime(others)
 
     def _loop(self) -> None:
         next_panel = 0.0

@@ -23,8 +23,8 @@ def clicks(bpm: float, seconds: float, offset_s: float = 0.1, seed: int = 0) -> 
     return y
 
 
-def track(audio: np.ndarray, lag: int = 13) -> tuple[list, BeatTracker]:
-    tr = BeatTracker(lag=lag)
+def track(audio: np.ndarray, lag: int = 13, **kw) -> tuple[list, BeatTracker]:
+    tr = BeatTracker(lag=lag, **kw)
     states = [tr.step(audio[i * HOP:(i + 1) * HOP]) for i in range(len(audio) // HOP)]
     return states, tr
 
@@ -50,15 +50,10 @@ def test_a_fast_tempo_is_read_finer_than_the_frame_grid():
     y = clicks(185.0, 12.0)
     tempo = {}
     for refine in (False, True):
-        states, _ = track_with(y, refine=refine)
+        states, _ = track(y, refine=refine)
         tempo[refine] = float(np.median([s.bpm for s in states if s.frame > 6 * FPS]))
     assert abs(tempo[True] / 185.0 - 1) < 0.015, tempo
     assert abs(tempo[False] / 185.0 - 1) > 0.02, tempo  # what the frame grid alone gives
-
-
-def track_with(audio: np.ndarray, **kw) -> tuple[list, BeatTracker]:
-    tr = BeatTracker(lag=13, **kw)
-    return [tr.step(audio[i * HOP:(i + 1) * HOP]) for i in range(len(audio) // HOP)], tr
 
 
 def test_the_tracker_is_causal_and_hears_silence_ahead():
