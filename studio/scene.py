@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from core.motion.skeleton import PARENTS, REST_OFFSETS, pelvis_height, rest_joints
+from studio.poses import PoseWriter
 
 AVATAR_X = -0.75
 ROBOT_X = 0.75
@@ -266,6 +267,10 @@ class Stage:
             wxyz = (1.0, 0.0, 0.0, 0.0) if Q0 is None else Q0[m.body_id]
             h = scene.add_mesh_simple(f"/g1/{m.name}", m.vertices, m.faces, color=m.color, wxyz=wxyz, position=pos)
             self.robot_nodes.append((m.body_id, h))
+        # ~70 poses a frame: written in one batch each, not through viser's per-value setters
+        self._bone_writer = PoseWriter(self.skinned.bones)
+        self._robot_bodies = np.array([b for b, _ in self.robot_nodes], np.int64)
+        self._robot_writer = PoseWriter([h for _, h in self.robot_nodes])
         self._avatar_centre = Recentre()
         self._robot_centre = Recentre()
         self.last_wxyzs: np.ndarray | None = None
@@ -370,15 +375,12 @@ class Stage:
         if robot is not None and self._robot_sent is not None and np.abs(robot[0] - self._robot_sent).max() < 1e-4:
             robot = None
         with self.server.atomic():
-            for i, bone in enumerate(self.skinned.bones):
-                bone.wxyz = wxyz[i]
-                bone.position = pos[i]
+            self._bone_writer.write(wxyz[:len(self.skinned.bones)], pos[:len(self.skinned.bones)])
             self.ring.position = (round(pos[0, 0], 3), 0.002, round(pos[0, 2], 3))
             self.ring.scale = round(1.0 + 0.18 * pulse, 2)
             self.ring.opacity = round(0.25 + 0.55 * pulse, 1)
-            for (body, h) in (self.robot_nodes if robot is not None else ()):
-                h.wxyz = robot[1][body]
-                h.position = robot[0][body]
+            if robot is not None and self.robot_nodes:
+                self._robot_writer.write(robot[1][self._robot_bodies], robot[0][self._robot_bodies])
         self.last_wxyzs, self.last_positions = wxyz, pos
         if robot is not None:
             self._robot_sent = robot[0]

@@ -182,3 +182,49 @@ def test_a_control_change_reaches_the_source_without_a_restart(studio):
     assert studio.gui.warnings.visible
     studio.set_control("guidance", lo + 0.5)
     assert studio.source.controls.guidance == pytest.approx(lo + 0.5)
+
+
+# --------------------------------------------------------------------------- scene poses
+def test_pose_writer_sends_what_the_setters_send_and_only_what_moved():
+    import viser
+
+    from studio.poses import PoseWriter
+
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        sent: list = []
+        api = server.scene
+        real = api._queue_scene_message
+        api._queue_scene_message = lambda m: (sent.append(m), real(m))[1]
+
+        def bones(name: str) -> list:
+            return list(api.add_mesh_skinned(
+                name, np.random.default_rng(0).random((6, 3)).astype(np.float32), np.array([[0, 1, 2]]),
+                bone_wxyzs=np.tile([1.0, 0, 0, 0], (5, 1)), bone_positions=np.zeros((5, 3)),
+                skin_weights=np.full((6, 5), 0.2)).bones)
+
+        def record(writer: PoseWriter, q: np.ndarray, p: np.ndarray) -> list:
+            sent.clear()
+            writer.write(q, p)
+            return [(type(m).__name__, getattr(m, "bone_index", m.name[-1]),
+                     np.round(getattr(m, "wxyz", getattr(m, "position", None)), 12).tolist()) for m in sent]
+
+        rng = np.random.default_rng(1)
+        for a, b in ((bones("/a"), bones("/b")), ([api.add_frame(f"/a{i}") for i in range(3)],
+                                                 [api.add_frame(f"/b{i}") for i in range(3)])):
+            setters, fast = PoseWriter(a), PoseWriter(b)
+            assert fast.fast, "this viser's internals are the ones studio.poses knows (else it uses the setters)"
+            setters.fast = False
+            n = len(a)
+            q, p = np.tile([1.0, 0, 0, 0], (n, 1)), np.zeros((n, 3))
+            for step in range(4):
+                q, p = q.copy(), p.copy()
+                q[step % n] = rng.standard_normal(4)
+                q[step % n] /= np.linalg.norm(q[step % n])
+                p[(step + 1) % n] = rng.standard_normal(3)
+                want, got = record(setters, q, p), record(fast, q, p)
+                assert got == want and len(got) == 2
+                assert np.allclose([h.wxyz for h in b], q) and np.allclose([h.position for h in b], p)
+            assert record(fast, q, p) == [], "an unchanged pose sends nothing"
+    finally:
+        server.stop()
