@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import sys
 import threading
 import time
 import traceback
@@ -519,6 +520,28 @@ def _request_rr(tid: int, rt_priority: int) -> str:
     except (OSError, ValueError) as e:
         return f"normal (real-time scheduling refused: {getattr(e, 'strerror', None) or e})"
     return f"real-time (SCHED_RR {int(rt_priority)})"
+
+
+def share_nice(threads: Iterable[threading.Thread], nice: int = 5) -> dict[str, str]:
+    """Where real-time scheduling is refused: give ``threads`` (the engine's neighbours) a
+    lower CPU priority, ``nice`` (raising one's own niceness needs no privilege; on Linux it
+    is per thread), so that the engine thread, left at 0, runs first when they compete.
+    (``docs/experiments/studio_soak.md``: fewer ticks over the frame with a page open.)
+    Returns each thread's name -> what it got."""
+    if not hasattr(os, "setpriority") or not sys.platform.startswith("linux"):
+        return {}
+    out = {}
+    for t in threads:
+        tid = getattr(t, "native_id", None)
+        if tid is None or not t.is_alive():
+            continue
+        try:
+            if os.getpriority(os.PRIO_PROCESS, tid) < nice:
+                os.setpriority(os.PRIO_PROCESS, tid, int(nice))
+            out[t.name] = f"nice {os.getpriority(os.PRIO_PROCESS, tid)}"
+        except OSError as e:
+            out[t.name] = f"normal ({e.strerror or e})"
+    return out
 
 
 def share_realtime(threads: Iterable[threading.Thread], rt_priority: int = 5) -> dict[str, str]:

@@ -335,14 +335,18 @@ class Studio:
     def _share_engine_priority(self) -> None:
         """With a real-time engine thread, the process's other threads (the web server, the
         robot, this loop, threads started later) run real-time too, below it: they hold the
-        GIL it needs (``core.engine.share_realtime``). The main thread is left as it is."""
-        if not str(getattr(self.source, "priority", "") or "").startswith("real-time"):
-            return
-        from core.engine import share_realtime
+        GIL it needs (``core.engine.share_realtime``). Where the OS refused the engine real-time
+        scheduling, they run a little below it instead (``core.engine.share_nice``). The main
+        thread is left as it is."""
+        from core.engine import share_nice, share_realtime
 
+        priority = str(getattr(self.source, "priority", "") or "")
         engine = getattr(self.source, "_thread", None)
         others = [t for t in threading.enumerate() if t is not threading.main_thread() and t is not engine]
-        share_realtime(others)
+        if priority.startswith("real-time"):
+            share_realtime(others)
+        elif priority.startswith("normal (") and getattr(self.source, "realtime", False):
+            share_nice(others)  # asked and refused ("normal (real-time scheduling refused: ...)")
 
     def _loop(self) -> None:
         next_panel = 0.0

@@ -1,5 +1,6 @@
 """The real-time engine on real (small, randomly initialised) parts: end-to-end causality,
 determinism, live controls, fault tolerance, the threaded loop, and offline generation."""
+import sys
 import time
 from pathlib import Path
 
@@ -217,6 +218,28 @@ def test_a_realtime_engine_thread_gets_what_it_reports_and_ticks_as_before(bundl
     assert Engine(bundle, controls=Controls(encoder="librosa", window=6)).realtime is False
     if hasattr(os, "sched_getscheduler"):
         assert os.sched_getscheduler(0) == os.SCHED_OTHER
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread niceness is Linux's")
+def test_neighbours_of_a_refused_realtime_engine_run_below_it():
+    import os
+    import threading
+
+    from core.engine import share_nice
+
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait, name="neighbour")
+    t.start()
+    try:
+        start = os.getpriority(os.PRIO_PROCESS, t.native_id)
+        got = share_nice([t], nice=start + 3)
+        assert got == {"neighbour": f"nice {start + 3}"}
+        assert os.getpriority(os.PRIO_PROCESS, t.native_id) == start + 3
+        assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == start, "only that thread"
+        assert share_nice([t], nice=start + 1) == {"neighbour": f"nice {start + 3}"}, "never raised back"
+    finally:
+        stop.set()
+        t.join()
 
 
 def test_generate_writes_a_valid_motion_file(bundle, tmp_path, monkeypatch):
