@@ -8,15 +8,34 @@ canvas while the panel is driven, and still pictures of the page (``first_look``
 from __future__ import annotations
 
 import contextlib
+import os
+import shlex
+import shutil
 import socket
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
         "--disable-sync", "--no-first-run"]
 VIEWPORT = {"width": 1400, "height": 1000}
+
+
+def launch(playwright: Any, nice: int = 0) -> Any:
+    """Headless Chromium (Debian's) through ``playwright``. ``nice`` > 0 starts it, and every
+    process it spawns, at that lower CPU priority (``nice -n``, which needs no privilege): on
+    a 2-core machine a software-rendered page otherwise takes the cores from the studio it
+    shows, which a user's own GPU-rendered browser does not do. The tests use it; the
+    benchmarks do not (they measure the worst case)."""
+    exe = CHROMIUM
+    if nice > 0 and shutil.which("nice"):
+        folder = Path(tempfile.mkdtemp(prefix="df-chromium-"))
+        exe = str(folder / "chromium")
+        Path(exe).write_text(f'#!/bin/sh\nexec nice -n {int(nice)} {shlex.quote(CHROMIUM)} "$@"\n')
+        os.chmod(exe, 0o755)
+    return playwright.chromium.launch(executable_path=exe, args=ARGS)
 
 
 def free_port() -> int:

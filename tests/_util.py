@@ -2,6 +2,10 @@
 import socket
 import time
 
+# The tests' Chromium runs at this lower CPU priority (studio.browser.launch): a software-rendered
+# page on 2 cores would otherwise starve the studio it shows, which a GPU browser does not.
+BROWSER_NICE = 10
+
 
 def free_port() -> int:
     with socket.socket() as s:

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import soundfile as sf
-from _util import free_port, wait_for
+from _util import BROWSER_NICE, free_port, wait_for
 
-from studio.browser import ARGS, CHROMIUM
+from studio.browser import CHROMIUM, launch
 
 pytestmark = pytest.mark.browser
 
@@ -42,7 +42,7 @@ def studio(tmp_path_factory):
 @pytest.fixture(scope="module")
 def browser():
     with playwright_sync.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        b = launch(p, nice=BROWSER_NICE)
         yield b
         b.close()
 
@@ -222,7 +222,8 @@ HELD_OUT = "fretsonfire-songs-muldjord"  # a package of the recorded test split 
 
 
 def held_out_song(tmp_path) -> tuple[Path, float]:
-    """The middle 30 s of the held-out package's first song at 90-135 bpm (librosa's tempo), as
+    """The middle 45 s of the held-out package's first song at 90-135 bpm (librosa's tempo on its
+    middle 30 s), as
     a WAV, fetched by name if the cache lacks it; the test is skipped, saying why, if it cannot
     be had. (Above 135 bpm beat lock hits every other beat, and below 90 a song is often a fast
     one that librosa reads at half time: armygeddon is 86 bpm on this excerpt and 172 on the
@@ -240,8 +241,9 @@ def held_out_song(tmp_path) -> tuple[Path, float]:
             pytest.skip(f"the held-out song package {HELD_OUT} could not be fetched ({e}); "
                         f"`discoforcing data fetch-music --packages {HELD_OUT}` fetches it")
     for song in find_songs([root]):
-        y = load_song(song, 30.0)[0]
-        bpm = float(np.atleast_1d(librosa.beat.beat_track(y=y, sr=SR(), hop_length=HOP())[0])[0])
+        y = load_song(song, 45.0)[0]  # 45 s: the test listens for 33 s after the upload
+        mid = y[max(0, (len(y) - 30 * SR()) // 2):][:30 * SR()]  # tempo on the middle 30 s
+        bpm = float(np.atleast_1d(librosa.beat.beat_track(y=mid, sr=SR(), hop_length=HOP())[0])[0])
         if 90.0 <= bpm < 135.0:
             path = tmp_path / f"{song.id.split('__')[-1]}.wav"
             sf.write(path, y, SR())
@@ -264,13 +266,17 @@ def test_an_uploaded_recorded_song_is_danced_to_on_its_beats(studio, browser, tm
         with panel_only(page):
             page.locator("input[type=file]").first.set_input_files(str(path), timeout=300_000)
             assert wait_for(lambda: studio.current is not None and studio.current.name == path.stem, timeout=60)
-            time.sleep(3.0)  # the tracker settles on the new tempo
+            # Scored from 3 s of the song on, in music time (the engine may trail the clock on a
+            # busy machine): the tracker has its tempo from the new song by then.
+            switches = [e for e in studio.program.events() if e.kind == "switch"]
+            k0 = ([e for e in switches if e.name == path.stem] or switches)[-1].sample // HOP() + 90
+            assert wait_for(lambda: int(eng.tau) - 1 - int(eng.latency_frames) >= k0, timeout=120)
             # each frame with the music frame it dances to (as Studio._on_frame counts it: the
             # frame's own index counts from the stream's start, not the timeline's)
             unsubscribe = eng.subscribe(lambda f: got.append((int(eng.tau) - 1 - int(eng.latency_frames),
                                                               np.asarray(f.joints))))
             sound: dict[int, np.ndarray] = {}  # what was played, read as it goes: the program's history is bounded
-            t_end = time.time() + 24.0
+            t_end = time.time() + 30.0
             while time.time() < t_end:
                 time.sleep(2.0)
                 ks = [a for a, _ in list(got)]
@@ -282,27 +288,34 @@ def test_an_uploaded_recorded_song_is_danced_to_on_its_beats(studio, browser, tm
                 unsubscribe()
     finally:
         page.close()
-    got = [g for g in got if g[0] in sound]
+    got = [g for g in got if g[0] in sound and g[0] >= k0]
     k = np.array([a for a, _ in got])
-    # Beats are read on the longest run of consecutive music frames: on an overloaded machine
-    # the engine may skip ahead ("frames behind"), and a gap would break the motion's beats.
-    cuts = np.flatnonzero(np.diff(k) != 1) + 1
-    runs = np.split(np.arange(len(k)), cuts)
-    run = max(runs, key=len)
-    assert len(run) > 360, (f"a run of at least 12 s of consecutive frames ({len(k)} frames in {len(runs)} runs, "
-                            f"longest {len(run)}; engine errors: {studio.source.errors[-3:]})")
-    got = [got[i] for i in run]
-    joints = np.stack([j for _, j in got])
-    played = np.concatenate([sound[a] for a, _ in got])
-    _, beats = librosa.beat.beat_track(y=np.asarray(played, np.float32), sr=SR(), hop_length=HOP())
-    beats = np.asarray(beats, np.int64)
-    rms = float(np.sqrt(np.mean(np.square(played))))
-    assert len(beats) >= 8, (f"librosa found {len(beats)} beats in the {len(played) / SR():.1f} s played "
-                             f"(RMS {rms:.4f}, music frames {k[0]}..{k[-1]}, track {studio.current.name})")
-    half = int(round(np.median(np.diff(beats)) / 2))
+    # Beats are read on each run of consecutive music frames (at least 5 s): on an overloaded
+    # machine the engine may skip ahead ("frames behind"), and a gap would break the motion's
+    # beats. The runs' scores are pooled, weighted by their beats.
+    runs = [r for r in np.split(np.arange(len(k)), np.flatnonzero(np.diff(k) != 1) + 1) if len(r) >= 150]
+    n_run = sum(len(r) for r in runs)
+    assert n_run >= 450, (f"at least 15 s in runs of consecutive frames ({len(k)} frames, runs "
+                          f"{[len(r) for r in runs]}; engine errors: {studio.source.errors[-3:]})")
     P = get_protocol("bailando")
-    own, off = clip_bas(joints, beats, P), clip_bas(joints, beats + half, P)
-    print(f"{path.stem} ({bpm:.0f} bpm): BAS {own:.3f} on its beats, {off:.3f} half a beat off")
+    scores = []  # (BAS on the song's beats, BAS half a beat off, beats)
+    for r in runs:
+        joints = np.stack([got[i][1] for i in r])
+        played = np.concatenate([sound[got[i][0]] for i in r])
+        _, beats = librosa.beat.beat_track(y=np.asarray(played, np.float32), sr=SR(), hop_length=HOP())
+        beats = np.asarray(beats, np.int64)
+        if len(beats) < 4:
+            continue
+        half = int(round(np.median(np.diff(beats)) / 2))
+        scores.append((clip_bas(joints, beats, P), clip_bas(joints, beats + half, P), len(beats)))
+    n_beats = sum(b for *_, b in scores)
+    rms = float(np.sqrt(np.mean(np.square(np.concatenate([sound[a] for a in k])))))
+    assert n_beats >= 8, (f"librosa found {n_beats} beats in the {n_run / 30:.1f} s played "
+                          f"(RMS {rms:.4f}, music frames {k[0]}..{k[-1]}, track {studio.current.name})")
+    own = sum(a * b for a, _, b in scores) / n_beats
+    off = sum(o * b for _, o, b in scores) / n_beats
+    print(f"{path.stem} ({bpm:.0f} bpm): BAS {own:.3f} on its beats, {off:.3f} half a beat off "
+          f"({len(scores)} runs, {n_beats} beats)")
     assert own > 0.4 and own - off > 0.1, f"BAS {own:.3f} on the song's beats, {off:.3f} half a beat off"
 
 

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _util import free_port, wait_for
+from _util import BROWSER_NICE, free_port, wait_for
 
-from studio.browser import ARGS, CHROMIUM
+from studio.browser import CHROMIUM, launch
 from studio.pulse import PulseNullSinks, missing_tools
 
 pytestmark = pytest.mark.browser
@@ -81,12 +81,13 @@ def test_the_microphone_hears_a_song_and_the_avatar_dances_then_stands_in_silenc
     assert studio.mic_reason == "", f"the studio sees the microphone ({studio.mic_reason})"
     assert studio.output.available, f"and plays into PulseAudio ({getattr(studio.output, 'reason', '')})"
     with playwright_sync.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        browser = launch(p, nice=BROWSER_NICE)
         page = browser.new_page(viewport={"width": 1200, "height": 720})
         page.goto(studio.url)
         page.wait_for_function("!document.body.innerText.includes('Connecting')", timeout=60_000)
         page.add_style_tag(content="canvas { display: none !important; }")  # software WebGL: see the browser tests
         box = page.get_by_label("Live microphone")
+        box.wait_for(state="attached", timeout=300_000)  # a busy machine builds the panel slowly
         assert box.is_enabled(), "the Live microphone box is enabled"
         box.click()
         assert wait_for(lambda: studio.mic is not None, timeout=10), "the studio listens to the microphone"
