@@ -108,6 +108,27 @@ def test_frames_before_a_switch_keep_the_old_songs_beats():
     assert [tr.phase_at(f) for f in range(tr.frame - 12, tr.frame - 3)] == before
 
 
+@pytest.mark.parametrize("settle", [0, 3])
+def test_a_new_songs_tempo_is_adopted_once_its_estimates_agree(settle):
+    tr = BeatTracker(lag=13, min_new_s=1.0, settle=settle)
+    y = clicks(120.0, 9.0)
+    for i in range(3 * FPS):
+        tr.step(y[i * HOP:(i + 1) * HOP])
+    old = tr._period
+    tr.new_song()
+    script = iter([20.0, 12.0, 30.0, 15.0, 15.2, 15.1, 9.0, 15.0] + [15.0] * 100)
+    tr._tempo_period = lambda: tr._period if tr.frame - tr._song_start + 1 < tr.min_new else next(script)
+    periods = []
+    for i in range(3 * FPS, 6 * FPS):
+        tr.step(y[i * HOP:(i + 1) * HOP])
+        if tr.frame % 4 == 0 and tr.frame - tr._song_start + 1 >= tr.min_new:
+            periods.append(tr._period)
+    if settle == 0:  # every estimate is taken as it comes
+        assert periods[:8] == [20.0, 12.0, 30.0, 15.0, 15.2, 15.1, 9.0, 15.0]
+    else:  # the old tempo holds until three in a row agree within 4 %; an outlier is not taken
+        assert periods[:8] == [old, old, old, old, old, 15.1, 15.1, 15.1]
+
+
 def _pose(t: float) -> dict:
     """A pose that swings the arms at a constant speed (rotation angle linear in t)."""
     rot = np.tile(np.eye(3), (22, 1, 1))

@@ -63,7 +63,7 @@ class BeatTracker:
 
     def __init__(self, lag: int = 10, tightness: float = 100.0, low_weight: float = 0.0, top_db: float | None = 80.0,
                  offset: int = 1, min_new_s: float = 2.0,
-                 refine: bool = False) -> None:
+                 refine: bool = False, settle: int = 0) -> None:
         if lag < 0:
             raise ValueError(f"lag must be >= 0 frames, got {lag}")
         self.lag = int(lag)
@@ -73,6 +73,10 @@ class BeatTracker:
         self.offset = int(offset)
         self.min_new = max(1, int(round(min_new_s * FPS)))
         self.refine = bool(refine)
+        # settle > 0: after a new song, a tempo is adopted only once this many consecutive
+        # estimates (4 frames apart) agree within 4 %; short-window estimates jump between
+        # metrical levels for a second or two (docs/experiments/switch-relock.md)
+        self.settle = max(0, int(settle))
         self.t = _tables()
         self._hann = np.hanning(HISTORY)
         self._prior = np.exp(self.t.log_prior)
@@ -96,6 +100,7 @@ class BeatTracker:
         self._song_start = 0  # first frame of the song now playing (new_song)
         self._switched = False  # a new_song since the stream began (the start-up is left as it was)
         self._old_beats: list[int] = []  # the previous song's beats, for frames before _song_start
+        self._estimates: list[float] = []  # the new song's last tempo estimates (settle)
         self._state = BeatState(-self.lag - 1, 0.0, False, 120.0, self._period, 0.0, -120.0)
 
     def new_song(self) -> None:
@@ -112,6 +117,7 @@ class BeatTracker:
         self._link[:] = -1
         self._beats = []
         self._ref_db = -100.0
+        self._estimates = []
 
     # ----------------------------------------------------------------- per frame
     def step(self, new_samples: np.ndarray) -> BeatState:
@@ -146,7 +152,7 @@ class BeatTracker:
         self._loud[:-1] = self._loud[1:]
         self._loud[-1] = loud
         if self.frame % 4 == 0:
-            self._period = self._tempo_period()
+            self._period = self._adopt(self._tempo_period())
         self._dp_step(o)
         self._state = self._read(loud)
         return self._state
@@ -188,6 +194,17 @@ class BeatTracker:
         near = np.flatnonzero(np.abs(t.periods / t.periods[k] - 1.0) <= 0.06)
         comb = np.mean([_interp(ac, t.periods[near] * m) for m in range(1, 5)], axis=0)
         return float(t.periods[near[int(np.argmax(comb))]])
+
+    def _adopt(self, period: float) -> float:
+        """The period to run on: ``period``, except while a new song's window is still short
+        and the last ``settle`` estimates disagree (then the running one holds)."""
+        heard = self.frame - self._song_start + 1
+        if not self.settle or not self._switched or heard >= HISTORY or heard < self.min_new:
+            return period
+        self._estimates = (self._estimates + [period])[-self.settle:]
+        if len(self._estimates) == self.settle and max(self._estimates) <= 1.04 * min(self._estimates):
+            return period
+        return self._period
 
     def _dp_step(self, o: float) -> None:
         P = self._period

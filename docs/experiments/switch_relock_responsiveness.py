@@ -5,8 +5,13 @@ and sampling seed. "untold" is the engine before the switch notice (the tracker 
 told of a new song). Run from the repository root:
 
     PYTHONPATH=. python docs/experiments/switch_relock_responsiveness.py OUT.json [SPLIT ...]
+
+With ``SETTLE=N`` in the environment, only "told" runs, its tracker adopting a new song's
+tempo once N consecutive estimates agree (``BeatTracker(settle=N)``).
 """
+import functools
 import json
+import os
 import sys
 
 import torch
@@ -19,11 +24,19 @@ torch.set_num_threads(1)
 bundle = load_bundle(None)
 ctl = default_controls(bundle)
 told = Engine._new_song_starts
+settle = int(os.environ.get("SETTLE", "0"))
+if settle:
+    import core.engine
+    from core.audio.beat_tracker import BeatTracker
+
+    core.engine.BeatTracker = functools.partial(BeatTracker, settle=settle)
 out = {"command": "PYTHONPATH=. python docs/experiments/switch_relock_responsiveness.py OUT.json", "rows": {}}
 splits = sys.argv[2:] or ["test", "val"]
 for split in splits:
     for seed in (0, 100):
-        for name, fn in (("told", told), ("untold", lambda self, tau: False)):
+        variants = (("told", told), ("untold", lambda self, tau: False))
+        for name, fn in (variants[:1] if settle else variants):
+            name = f"{name}, settle {settle}" if settle else name
             Engine._new_song_starts = fn
             r = responsiveness(bundle, "data/corpus", ctl, n_trials=12, seed=seed, split=split)
             ra = r["realign_beats"]["per_trial"]

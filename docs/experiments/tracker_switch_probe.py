@@ -7,8 +7,9 @@ within 3 frames of one of B's beats (every other beat counts: half time), and it
 against B's beats over seconds 0-3 and 3-8 after the switch. Without switches, the per-excerpt
 phase error and tempo accuracy (``core.eval.recorded.beat_tracker_probe``) check the steady state.
 
-Variants: whether the tracker is told of the switch (``new_song``), ``min_new_s``, and whether
-the tempo's period is refined on the comb of its multiples (``refine``).
+Variants: whether the tracker is told of the switch (``new_song``), ``min_new_s``, whether
+the tempo's period is refined on the comb of its multiples (``refine``), and whether a new
+song's tempo is adopted only once ``settle`` consecutive estimates agree.
 
     PYTHONPATH=. python docs/experiments/tracker_switch_probe.py --songs DIR [DIR ...] --out OUT.json
     PYTHONPATH=. python docs/experiments/tracker_switch_probe.py --corpus data/corpus --split val --out OUT.json
@@ -65,7 +66,8 @@ def corpus_excerpts(corpus: str, split: str, min_seconds: float = 18.0) -> list[
 
 
 def make_tracker(v: dict) -> BeatTracker:
-    return BeatTracker(lag=LAG, min_new_s=v.get("min_new_s", 2.0), refine=v.get("refine", False))
+    return BeatTracker(lag=LAG, min_new_s=v.get("min_new_s", 2.0), refine=v.get("refine", False),
+                       settle=v.get("settle", 0))
 
 
 def relock(tr_beats: np.ndarray, b_beats: np.ndarray, tol: int = 3, run: int = 3) -> int | None:
@@ -121,6 +123,8 @@ VARIANTS = {
     "told, min 3 s": {"tell": True, "min_new_s": 3.0, "refine": False},
     "untold, refined period": {"tell": False, "refine": True},
     "told, min 2 s, refined period": {"tell": True, "min_new_s": 2.0, "refine": True},
+    "told, min 2 s, settle 3": {"tell": True, "min_new_s": 2.0, "settle": 3},
+    "told, min 2 s, settle 5": {"tell": True, "min_new_s": 2.0, "settle": 5},
 }
 
 
