@@ -59,8 +59,6 @@ class PoseWriter:
         routes = [_fast_route(h) for h in self.handles]
         self.fast = bool(self.handles) and all(r is not None for r in routes)
         self._routes = routes if self.fast else []
-        self._wxyz = np.array([np.asarray(h.wxyz, np.float64) for h in self.handles]).reshape(-1, 4)
-        self._position = np.array([np.asarray(h.position, np.float64) for h in self.handles]).reshape(-1, 3)
 
     def write(self, wxyz: np.ndarray, position: np.ndarray) -> int:
         """Send the rows that moved (viser's own test: ``np.allclose`` of old and new); returns
@@ -71,8 +69,9 @@ class PoseWriter:
             for h, q, p in zip(self.handles, wxyz, position):
                 h.wxyz, h.position = q, p
             return 2 * len(self.handles)
-        w_moved = ~np.isclose(wxyz, self._wxyz).all(axis=1)
-        p_moved = ~np.isclose(position, self._position).all(axis=1)
+        # compared with what each handle holds (not a copy of it: a write elsewhere stays seen)
+        w_moved = ~np.isclose(wxyz, np.array([h._impl.wxyz for h in self.handles])).all(axis=1)
+        p_moved = ~np.isclose(position, np.array([h._impl.position for h in self.handles])).all(axis=1)
         sent = 0
         wl, pl = wxyz.tolist(), position.tolist()
         for i in np.flatnonzero(w_moved | p_moved):
@@ -85,7 +84,6 @@ class PoseWriter:
                 h._impl.position[:] = position[i]
                 queue(pos(tuple(pl[i])))
                 sent += 1
-        self._wxyz[w_moved], self._position[p_moved] = wxyz[w_moved], position[p_moved]
         return sent
 
 
