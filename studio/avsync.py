@@ -91,7 +91,7 @@ def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, s
     from playwright.sync_api import sync_playwright
 
     from studio.app import Studio, StudioConfig
-    from studio.browser import ARGS, CHROMIUM, free_port
+    from studio.browser import free_port, launch
     from studio.pulse import PulseNullSinks
 
     folder = Path(folder or tempfile.mkdtemp(prefix="studio-avsync-"))
@@ -122,7 +122,7 @@ def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, s
         eng.subscribe(lambda f: music_frame.__setitem__(int(f.index), int(eng.tau) - 1 - int(eng.latency_frames)))
         phases = []
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            browser = launch(p)
             ctx = browser.new_context(viewport={"width": 1200, "height": 720})
             ctx.add_init_script(HOOK)
             page = ctx.new_page()

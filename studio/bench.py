@@ -32,7 +32,7 @@ import sys
 import time
 from pathlib import Path
 
-from studio.browser import ARGS, CHROMIUM, first_look, free_port, open_page
+from studio.browser import first_look, free_port, launch, open_page
 from studio.ticklog import TickLog, tick_summary
 
 
@@ -47,7 +47,7 @@ def bench_browsers(clients=(0, 1, 4), seconds: float = 20.0, realtime: bool = Tr
     out: dict = {}
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            browser = launch(p)
             pages = []
             for n in clients:
                 while len(pages) < n:

@@ -94,7 +94,7 @@ def first_look(path: str | Path) -> Path:
     studio = Studio(StudioConfig(port=free_port(), sound=False, folder=Path(tempfile.mkdtemp(prefix="studio-shot-"))))
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            browser = launch(p)
             page = open_page(browser, studio.url)
             time.sleep(15.0)  # the scene fades in; software WebGL on a busy machine takes a while
             out = screenshot(studio, page, path, settle_s=8.0)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from studio.browser import ARGS, CHROMIUM, free_port, open_page, screenshot
+from studio.browser import free_port, launch, open_page, screenshot
 from studio.readouts import BUDGET_MS
 from studio.ticklog import TickLog, descendants, loadavg, rss_mb, tick_summary
 
@@ -181,7 +181,7 @@ def soak(minutes: float, out: Path | None = None, screenshot_after: Path | None 
                     "engine_thread": None, "cores": os.cpu_count()}
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            browser = launch(p)
             page = open_page(browser, studio.url)
             page.set_default_timeout(60_000)
             hidden = page.add_style_tag(content="canvas { display: none !important; }")
