@@ -249,7 +249,9 @@ class Engine:
 
     @staticmethod
     def _beat_lock_params(ctl: Controls) -> BeatLockParams:
-        return BeatLockParams(depth=float(ctl.beat_lock), hold=bool(ctl.hold))
+        # fresh_gain 1: after a switch the beat clock takes the tracker's phase at once, where the
+        # steady state's gain (0.15 a frame) cost the dance 2-4 beats (docs/experiments/switch-relock.md)
+        return BeatLockParams(depth=float(ctl.beat_lock), hold=bool(ctl.hold), fresh_gain=1.0)
 
     @staticmethod
     def _sampler_params(ctl: Controls) -> SamplerParams:
@@ -416,7 +418,8 @@ class Engine:
         shown = index - bl.params.delay
         phase, period = self.tracker.phase_at(shown)
         silent = self.tracker.silent(shown, bl.params.hold_after, bl.params.hold_db)
-        out = bl.push(pose, index, phase, silent, period)
+        start = self.tracker.song_start
+        out = bl.push(pose, index, phase, silent, period, None if start is None else shown - start)
         return [] if out is None else [out]
 
     def _drain_events(self) -> list:

@@ -192,3 +192,24 @@ def test_blend_rotations_stays_a_rotation():
     q *= np.sign(np.linalg.det(q))[:, None, None]
     r = blend_rotations(np.tile(np.eye(3), (22, 1, 1)), q, 0.3)
     assert np.allclose(r @ np.swapaxes(r, 1, 2), np.eye(3), atol=1e-9) and np.allclose(np.linalg.det(r), 1.0)
+
+
+def test_fresh_after_a_switch_the_beat_clock_takes_the_new_phase_at_once():
+    """For the first seconds of a new song (``fresh``), a ``fresh_gain`` of 1 puts the lock's
+    beat clock on the tracker's phase in one frame, and the hit rate m changes without the
+    steady state's second of waiting; without ``fresh`` the clock closes the same gap slowly."""
+    def clock_after(fresh: bool) -> tuple[float, int]:
+        bl = BeatLock(BeatLockParams(depth=0.9, fresh_gain=1.0))
+        for i in range(60):  # 20-frame beats, phase 0 at frame 0
+            bl.push(_pose(float(i)), i, ((i - 3) / 20.0) % 1.0, False, 20.0)
+        for i in range(60, 63):  # a new song: 10-frame beats, half a beat away from the old clock
+            bl.push(_pose(float(i)), i, ((i - 3 + 5) / 10.0) % 1.0, False, 10.0, i - 60 if fresh else None)
+        err = abs(((i - 3 + 5) / 10.0 + 0.1 - bl._theta + 0.5) % 1.0 - 0.5)
+        return err, bl._m
+
+    err_fresh, m_fresh = clock_after(True)
+    err_slow, m_slow = clock_after(False)
+    assert err_fresh < 0.02 < err_slow
+    assert m_fresh == 2 and m_slow == 1  # 10 frames = 0.33 s < min_hit_s: every other beat, at once
+    # and fresh_gain None (the default) is the steady-state lock whatever the engine says
+    assert BeatLockParams().fresh_gain is None

@@ -158,6 +158,11 @@ class BeatTracker:
         return self._state
 
     @property
+    def song_start(self) -> int | None:
+        """First frame of the song now playing, or None before the first ``new_song``."""
+        return self._song_start if self._switched else None
+
+    @property
     def state(self) -> BeatState:
         return self._state
 

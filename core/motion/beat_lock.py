@@ -49,6 +49,11 @@ class BeatLockParams:
     hold_after: int = 4  # frames of silence (from the shown frame on) before the body stops
     ease_in: int = 6  # frames to come to rest
     ease_out: int = 9  # frames to ease back into the dance
+    # for the first fresh_s seconds of a new song (a switch; push's song_age): the beat clock's
+    # gain, and m changes at once. None: as in steady state. The engine's default is 1 (the
+    # clock takes the tracker's phase as it is; docs/experiments/switch-relock.md)
+    fresh_gain: float | None = None
+    fresh_s: float = 3.0
 
     @property
     def active(self) -> bool:
@@ -85,7 +90,8 @@ class BeatLock:
     decoded dict) with its music frame ``index`` and returns the pose to show for frame
     ``index - delay``, or None while the first ``delay`` frames fill the buffer. ``phase`` is
     the tracker's beat phase of that shown frame; ``silent_ahead`` says whether the music of
-    the shown frame and the ``hold_after`` frames after it is silent."""
+    the shown frame and the ``hold_after`` frames after it is silent; ``song_age``, frames from
+    the start of the song now playing to the shown frame (None: no switch yet)."""
 
     def __init__(self, params: BeatLockParams = BeatLockParams()) -> None:
         self.params = params
@@ -110,7 +116,7 @@ class BeatLock:
             self.params = params
 
     def push(self, pose: dict[str, Any], index: int, phase: float, silent_ahead: bool,
-             period: float = 15.0) -> tuple[int, dict] | None:
+             period: float = 15.0, song_age: int | None = None) -> tuple[int, dict] | None:
         p = self.params
         self._buf.append((int(index), pose))
         D = int(p.delay)
@@ -119,14 +125,15 @@ class BeatLock:
             return None
         # The lock's beat clock follows the tracker's phase through a phase-locked loop, so a
         # beat the tracker moves by a frame or two bends the clock instead of jumping it.
+        fresh = p.fresh_gain is not None and song_age is not None and 0 <= song_age < p.fresh_s * FPS
         err = (phase - self._theta + 0.5) % 1.0 - 0.5
-        self._theta += 1.0 / max(period, 1.0) + p.lock_gain * err
+        self._theta += 1.0 / max(period, 1.0) + (p.fresh_gain if fresh else p.lock_gain) * err
         # Hit every m-th beat: at fast tempi a dancer accents every other beat (half time). The
         # tracker's period flickers, so m changes only after a second of wanting to.
         want = max(1, int(np.ceil(p.min_hit_s * FPS / max(period, 1.0) - 1e-6)))
         self._m_for = self._m_for + 1 if want == self._m_want else 0
         self._m_want = want
-        if want != self._m and self._m_for >= FPS:
+        if want != self._m and (self._m_for >= FPS or fresh):
             self._m = want
         m = self._m
         hit_phase = (self._theta % m) / m

@@ -7,7 +7,11 @@ told of a new song). Run from the repository root:
     PYTHONPATH=. python docs/experiments/switch_relock_responsiveness.py OUT.json [SPLIT ...]
 
 With ``SETTLE=N`` in the environment, only "told" runs, its tracker adopting a new song's
-tempo once N consecutive estimates agree (``BeatTracker(settle=N)``).
+tempo once N consecutive estimates agree (``BeatTracker(settle=N)``). With ``FRESH_GAIN=G``
+only "told" runs, beat lock's clock taking gain G for the first seconds of the new song
+(``BeatLockParams.fresh_gain``; ``none`` = the steady-state gain, as before the fresh mode).
+``SEEDS=0,100`` (the default) picks the sampling seeds; ``TRACKER="min_new_s=1.5"`` passes
+keyword arguments to the engine's ``BeatTracker``.
 """
 import functools
 import json
@@ -25,18 +29,30 @@ bundle = load_bundle(None)
 ctl = default_controls(bundle)
 told = Engine._new_song_starts
 settle = int(os.environ.get("SETTLE", "0"))
-if settle:
+seeds = [int(s) for s in os.environ.get("SEEDS", "0,100").split(",")]
+fresh = os.environ.get("FRESH_GAIN")
+if fresh:
+    import dataclasses
+
+    _orig = Engine._beat_lock_params
+    Engine._beat_lock_params = staticmethod(lambda c: dataclasses.replace(
+        _orig(c), fresh_gain=None if fresh == "none" else float(fresh)))
+# TRACKER="unbiased=1,min_new_s=1.5": BeatTracker keyword arguments for the engine's tracker
+tracker_kw = {k: float(v) for k, v in (kv.split("=") for kv in os.environ.get("TRACKER", "").split(",") if kv)}
+if settle or tracker_kw:
     import core.engine
     from core.audio.beat_tracker import BeatTracker
 
-    core.engine.BeatTracker = functools.partial(BeatTracker, settle=settle)
+    core.engine.BeatTracker = functools.partial(BeatTracker, **({"settle": settle} if settle else {}), **tracker_kw)
 out = {"command": "PYTHONPATH=. python docs/experiments/switch_relock_responsiveness.py OUT.json", "rows": {}}
 splits = sys.argv[2:] or ["test", "val"]
 for split in splits:
-    for seed in (0, 100):
+    for seed in seeds:
         variants = (("told", told), ("untold", lambda self, tau: False))
-        for name, fn in (variants[:1] if settle else variants):
+        for name, fn in (variants[:1] if settle or fresh or tracker_kw else variants):
             name = f"{name}, settle {settle}" if settle else name
+            name = f"{name}, fresh gain {fresh}" if fresh else name
+            name = f"{name}, tracker {os.environ['TRACKER']}" if tracker_kw else name
             Engine._new_song_starts = fn
             r = responsiveness(bundle, "data/corpus", ctl, n_trials=12, seed=seed, split=split)
             ra = r["realign_beats"]["per_trial"]
