@@ -162,6 +162,35 @@ def _all_errors(studio) -> list[str]:
     return errs + list(studio.errors)
 
 
+def _shot_after(studio, playwright, browser, page, hidden, path: Path) -> str:
+    """The studio after the soak: the soak's own page (its scene was hidden for the hour), or,
+    where its first software-rendered frame does not come within the timeout, a page in a new
+    browser on the same studio (the scene a user who looks in after the hour sees; a new page
+    in the soak's browser waits on the same stuck software renderer). Says which."""
+    try:
+        hidden.evaluate("e => e.remove()")
+        time.sleep(5.0)
+        screenshot(studio, page, path, settle_s=6.0, timeout_s=120.0)
+        return f"{path} (the soak's page)"
+    except Exception as e:
+        first = f"{type(e).__name__}: {str(e)[:200]}"
+    fresh = None
+    try:
+        with contextlib.suppress(Exception):
+            browser.close()
+        fresh = launch(playwright)
+        page = open_page(fresh, studio.url)
+        time.sleep(15.0)  # the scene fades in
+        screenshot(studio, page, path, settle_s=8.0, timeout_s=180.0)
+        return f"{path} (a new browser's page, opened after the soak; the soak's page failed: {first})"
+    except Exception as e:
+        return f"failed: the soak's page: {first}; a new browser: {type(e).__name__}: {str(e)[:200]}"
+    finally:
+        if fresh is not None:
+            with contextlib.suppress(Exception):
+                fresh.close()
+
+
 def soak(minutes: float, out: Path | None = None, screenshot_after: Path | None = None,
          sample_s: float = 10.0, warmup_min: float = 10.0) -> dict:
     """One browser and a scripted user for ``minutes``; see the module docstring."""
@@ -206,13 +235,7 @@ def soak(minutes: float, out: Path | None = None, screenshot_after: Path | None 
             stop.set()
             sampler.join(timeout=5)
             if screenshot_after is not None:
-                try:
-                    hidden.evaluate("e => e.remove()")
-                    time.sleep(5.0)
-                    screenshot(studio, page, screenshot_after, settle_s=6.0)
-                    result["screenshot_after"] = str(screenshot_after)
-                except Exception as e:
-                    result["screenshot_after"] = f"failed: {type(e).__name__}: {str(e)[:300]}"
+                result["screenshot_after"] = _shot_after(studio, p, browser, page, hidden, screenshot_after)
             result["panel_errors_text"] = studio.gui.errors.content
             result["panel_readouts_text"] = studio.gui.numbers.content
             with contextlib.suppress(Exception):
