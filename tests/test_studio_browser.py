@@ -206,7 +206,8 @@ def test_a_browser_that_leaves_mid_upload_does_not_block_the_next_upload(studio,
             t = np.arange(int(1.5 * SR())) / SR()
             sf.write(song, (0.4 * np.sin(2 * np.pi * 330 * t)).astype(np.float32), SR())
             second.locator("input[type=file]").first.set_input_files(str(song), timeout=300_000)
-            assert wait_for(lambda: studio.current is not None and studio.current.name == "after", timeout=60)
+            # a starved page sends the file's chunks slowly: as long as the panel waits
+            assert wait_for(lambda: studio.current is not None and studio.current.name == "after", timeout=300)
     finally:
         second.close()
 
@@ -265,7 +266,8 @@ def test_an_uploaded_recorded_song_is_danced_to_on_its_beats(studio, browser, tm
     try:
         with panel_only(page):
             page.locator("input[type=file]").first.set_input_files(str(path), timeout=300_000)
-            assert wait_for(lambda: studio.current is not None and studio.current.name == path.stem, timeout=60)
+            # a 45-s WAV through a starved page's upload chunks: as long as the panel waits
+            assert wait_for(lambda: studio.current is not None and studio.current.name == path.stem, timeout=300)
             # Scored from 3 s of the song on, in music time (the engine may trail the clock on a
             # busy machine): the tracker has its tempo from the new song by then.
             switches = [e for e in studio.program.events() if e.kind == "switch"]
