@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from studio.browser import free_port, launch, open_page, screenshot
+from studio.gui import VIEW_LABELS
 from studio.readouts import BUDGET_MS
 from studio.ticklog import TickLog, descendants, loadavg, rss_mb, tick_summary
 
@@ -130,8 +131,16 @@ class ScriptedUser:
 
     def flip_view(self) -> None:
         st = self.studio
-        for label in ("Camera follows the dancers", "Keep both on their marks"):
-            self.page.get_by_role("combobox").nth(3).dispatch_event("click")
+        boxes = self.page.get_by_role("combobox")
+        # the View box is the one showing a view mode (robust to the panel's layout)
+        box = next((boxes.nth(i) for i in range(boxes.count()) if boxes.nth(i).input_value() in VIEW_LABELS.values()),
+                   None)
+        if box is None:
+            raise RuntimeError("no dropdown shows a view mode")
+        for label in (VIEW_LABELS["follow"], VIEW_LABELS["recentre"]):
+            # a dispatched click does not open this box's list (it lies below the fold); a real one does
+            box.scroll_into_view_if_needed()
+            box.click()
             self.page.get_by_role("option", name=label, exact=True).dispatch_event("click")
             want = "follow" if "follows" in label else "recentre"
             self._wait(lambda: st.stage.mode == want, 10, f"view {want}")
@@ -242,10 +251,15 @@ def soak(minutes: float, out: Path | None = None, screenshot_after: Path | None 
                 browser.close()
         result["engine_thread"] = getattr(studio.source, "priority", None)
         result["engine_tid"] = log.tid
-        a = log.array()
+        a_all = log.array()
+        # the soak is its minutes; what the engine did while the harness took the after-shot (a
+        # new browser launched from this process) is kept apart
+        a = a_all[a_all[:, 0] < deadline]
         result["ticks_all"] = tick_summary(a)
         warm = a[a[:, 0] >= t_start + 60.0 * min(warmup_min, minutes / 2)]
         result["ticks_after_warmup"] = tick_summary(warm)
+        if (a_all[:, 0] >= deadline).any():
+            result["ticks_during_the_after_shot"] = tick_summary(a_all[a_all[:, 0] >= deadline])
         per_min = []
         for m in range(int(np.ceil(minutes))):
             sel = a[(a[:, 0] >= t_start + 60 * m) & (a[:, 0] < t_start + 60 * (m + 1))]
