@@ -259,7 +259,7 @@ def soak(minutes: float, out: Path | None = None, screenshot_after: Path | None 
         warm = a[a[:, 0] >= t_start + 60.0 * min(warmup_min, minutes / 2)]
         result["ticks_after_warmup"] = tick_summary(warm)
         if (a_all[:, 0] >= deadline).any():
-            result["ticks_during_the_after_shot"] = tick_summary(a_all[a_all[:, 0] >= deadline])
+            result["ticks_after_the_soak"] = tick_summary(a_all[a_all[:, 0] >= deadline])
         per_min = []
         for m in range(int(np.ceil(minutes))):
             sel = a[(a[:, 0] >= t_start + 60 * m) & (a[:, 0] < t_start + 60 * (m + 1))]
