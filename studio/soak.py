@@ -137,12 +137,11 @@ class ScriptedUser:
                    None)
         if box is None:
             raise RuntimeError("no dropdown shows a view mode")
-        for label in (VIEW_LABELS["follow"], VIEW_LABELS["recentre"]):
+        for want in ("follow", "recentre"):
             # a dispatched click does not open this box's list (it lies below the fold); a real one does
             box.scroll_into_view_if_needed()
             box.click()
-            self.page.get_by_role("option", name=label, exact=True).dispatch_event("click")
-            want = "follow" if "follows" in label else "recentre"
+            self.page.get_by_role("option", name=VIEW_LABELS[want], exact=True).dispatch_event("click")
             self._wait(lambda: st.stage.mode == want, 10, f"view {want}")
             time.sleep(2.0)
 
@@ -258,8 +257,9 @@ def soak(minutes: float, out: Path | None = None, screenshot_after: Path | None 
         result["ticks_all"] = tick_summary(a)
         warm = a[a[:, 0] >= t_start + 60.0 * min(warmup_min, minutes / 2)]
         result["ticks_after_warmup"] = tick_summary(warm)
-        if (a_all[:, 0] >= deadline).any():
-            result["ticks_after_the_soak"] = tick_summary(a_all[a_all[:, 0] >= deadline])
+        after_soak = a_all[a_all[:, 0] >= deadline]
+        if len(after_soak):
+            result["ticks_after_the_soak"] = tick_summary(after_soak)
         per_min = []
         for m in range(int(np.ceil(minutes))):
             sel = a[(a[:, 0] >= t_start + 60 * m) & (a[:, 0] < t_start + 60 * (m + 1))]
