@@ -194,3 +194,43 @@ def test_streamed_model_reads_T_and_the_schedule_mix(tmp_path):
     assert "ω = 1.00" in lines[0] and "10 denoising steps" in lines[0] and "v = v_hist + ω (v_cond − v_hist)" in lines[0]
     assert "T = 28 tokens" in lines[1] and "random 20 %, monotonic 40 %, trapezoid 40 %" in lines[1]
     assert controls_lines({}) == []
+
+
+def test_report_recorded_section_on_imported_songs(setup, tmp_path, capsys):
+    """With --recorded, the report streams the shipped and the paper's stream on the held-out
+    recorded songs and writes their table; without recorded songs the section says why."""
+    import numpy as np
+    import soundfile as sf
+
+    from core.data.music_import import import_music
+    from core.data.synth import SR, spec_from_plan, synthesize_track
+    from discoforcing.cli import main
+
+    root, corpus, ckpt = setup
+    for seed, bpm, style in ((31, 150, "dnb"), (32, 118, "house")):
+        (tmp_path / "pkg").mkdir(exist_ok=True)
+        bars = int(np.ceil(10 * bpm / 240)) + 1
+        sf.write(tmp_path / "pkg" / f"song{seed}.wav",
+                 synthesize_track(spec_from_plan(seed, 10.0, [(style, bpm, bars, "drop")])).audio, SR)
+    songs = tmp_path / "songs"
+    import_music([tmp_path / "pkg"], songs, test_packages=("pkg",), test_split="recorded_test", min_seconds=5.0)
+    out = tmp_path / "rep"
+    rc = main(["eval", "report", "--checkpoint", str(ckpt), "--data", str(corpus), "--out", str(out), "--quick",
+               "--recorded", str(songs), "--json"])
+    assert rc == 0, capsys.readouterr().err
+    res = json.loads((out / "results.json").read_text())
+    rec = res["recorded"]
+    assert rec["songs"] == 2 and rec["packages"] == ["pkg"] and "--recorded" in res["command"]
+    for stream in ("shipped", "paper_stream"):
+        o = rec["streams"][stream]["overall"]
+        assert o["songs"] == 2 and o["bas"] is not None and o["bas_chance"] is not None
+    assert rec["streams"]["paper_stream"]["controls"]["beat_lock"] == 0
+    assert "librosa" in rec["music_probe"] and 0 <= rec["music_probe"]["librosa"]["synth_test"]["phase_err"] <= 0.5
+    readme = (out / "README.md").read_text()
+    assert "## Recorded music (held-out songs)" in readme and "the paper's stream (baseline)" in readme
+    # the report's own corpus has no recorded songs: the section is skipped, with the reason
+    out2 = tmp_path / "rep2"
+    assert main(["eval", "report", "--checkpoint", str(ckpt), "--data", str(corpus), "--out", str(out2), "--quick"]) == 0
+    res2 = json.loads((out2 / "results.json").read_text())
+    assert "no recorded clips" in res2["recorded"]["skipped"] or "recorded" in res2["recorded"]["skipped"]
+    assert "Not measured:" in (out2 / "README.md").read_text()

@@ -318,3 +318,45 @@ def music_probe_recorded(corpus_dir: str | Path, synth_corpus: str | Path, check
             res["phase_err_ratio"] = _r(res["recorded_fit_synth"]["phase_err"] / res["synth_test"]["phase_err"])
             out[kind] = res
     return out
+
+
+# --------------------------------------------------------------------------- the report's section
+
+def recorded_section(corpus_dir: str | Path, synth_corpus: str | Path, checkpoint, checkpoint_dir: Path | None,
+                     controls: Controls, split: str = "recorded_test", seconds: float = 30.0, seed: int = 0,
+                     max_songs: int | None = None, verbose: bool = False) -> dict[str, Any]:
+    """The evaluation report's recorded-music section: on the held-out recorded songs of
+    ``split``, the shipped stream (``controls``) and the paper's stream (no beat lock, no hold)
+    measured in the same run, the corpus dancer, the causal beat tracker, and the music probe of
+    each encoder the checkpoint has (VQ-PAE against the librosa baseline; fitted on the train
+    split of ``synth_corpus``). ``{"skipped": why}`` when ``corpus_dir`` has no such songs, so a
+    report on a synthesized corpus alone still writes."""
+    from core.engine import PAPER_STREAM
+    from core.motion.beat_lock import BeatLockParams
+
+    t0 = time.perf_counter()
+    try:
+        ex = middle_excerpts(corpus_dir, split, seconds, max_songs)
+    except (ValueError, FileNotFoundError) as e:
+        return {"skipped": str(e), "corpus": str(corpus_dir), "split": split}
+    if len(ex) < 2:
+        return {"skipped": f"{corpus_dir}: {len(ex)} recorded song(s) with a beat in split {split!r}; "
+                           "the chance level needs two", "corpus": str(corpus_dir), "split": split}
+    streams: dict[str, Any] = {}
+    for name, ctl in (("shipped", controls), ("paper_stream", dataclasses.replace(controls, **PAPER_STREAM))):
+        s = stream_excerpts(checkpoint, ex, ctl, seed, verbose)
+        streams[name] = {**score_motion([x["joints"] for x in s], ex), "controls": dataclasses.asdict(ctl),
+                         "tick_ms_p50_median": _r(float(np.median([x["tick_ms_p50"] for x in s])), 3)}
+    dancer = score_motion([e.dancer for e in ex], ex) if all(e.dancer is not None for e in ex) else None
+    kinds = ["librosa"]
+    if checkpoint_dir is not None and (Path(checkpoint_dir) / "music.safetensors").is_file():
+        kinds.insert(0, "vqpae")
+    probe = music_probe_recorded(corpus_dir, synth_corpus, checkpoint_dir, split, seconds, kinds=kinds,
+                                 max_songs=max_songs, train_songs=0)
+    lag = controls.window + BeatLockParams().delay
+    return {"corpus": str(corpus_dir), "synth_corpus": str(synth_corpus), "split": split, "seconds": seconds,
+            "seed": seed, "songs": len(ex), "packages": sorted({e.package for e in ex}),
+            "licences": sorted({e.licence for e in ex}),
+            "beats": "librosa.beat.beat_track (defaults) on each excerpt; chance = the next song's beats",
+            "streams": streams, "dancer": dancer, "music_probe": probe,
+            "beat_tracker": beat_tracker_probe(ex, lag), "elapsed_s": round(time.perf_counter() - t0, 1)}

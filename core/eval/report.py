@@ -44,10 +44,11 @@ from core.eval.report_paper import PAPER_AIST_ABLATION, PAPER_FINEDANCE, compari
 from core.eval.report_readme import write_readme
 from core.eval.responsiveness import Script, responsiveness
 
-SECTIONS = ("ablations", "responsiveness", "long_horizon")
+SECTIONS = ("ablations", "responsiveness", "long_horizon", "recorded")
 # the settings each section is measured with (a refresh takes them anew; the rest stay the old run's)
 SECTION_SETTINGS = {"ablations": ("max_clips", "seconds_cap", "windows"), "responsiveness": ("n_trials", "script"),
-                    "long_horizon": ("minutes", "block_minutes", "switch_s")}
+                    "long_horizon": ("minutes", "block_minutes", "switch_s"),
+                    "recorded": ("recorded_corpus", "recorded_split", "excerpt_seconds", "recorded_max_songs")}
 
 
 def checkpoint_digest(checkpoint_dir: str | Path) -> str:
@@ -71,18 +72,27 @@ class ReportSettings:
     block_minutes: float = 5.0
     switch_s: float = 40.0
     windows: tuple[int, ...] = (5, 10, 20)
+    # the recorded-music section: held-out recorded songs (``data import-music``) of this corpus
+    # (None: the report's own corpus) and split; skipped, with the reason, where there are none
+    recorded_corpus: str | None = None
+    recorded_split: str = "recorded_test"
+    excerpt_seconds: float = 30.0
+    recorded_max_songs: int | None = None
 
 
 def quick_settings() -> ReportSettings:
     return ReportSettings(max_clips=2, seconds_cap=1.5, n_trials=1, script=Script(1.5, 1.0, 1.0, 1.5),
-                          minutes=0.1, block_minutes=0.025, switch_s=3.0)
+                          minutes=0.1, block_minutes=0.025, switch_s=3.0, excerpt_seconds=4.0, recorded_max_songs=2)
 
 
-def default_command(checkpoint, data, out, quick, minutes, ablation_checkpoints, seed, refresh=None) -> str:
+def default_command(checkpoint, data, out, quick, minutes, ablation_checkpoints, seed, refresh=None,
+                    recorded=None) -> str:
     cmd = ["discoforcing", "eval", "report"]
     if checkpoint is not None:
         cmd += ["--checkpoint", str(checkpoint)]
     cmd += ["--data", str(data), "--out", str(out)]
+    if recorded is not None:
+        cmd += ["--recorded", str(recorded)]
     if quick:
         cmd.append("--quick")
     elif minutes != 30.0:
@@ -271,6 +281,16 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
     else:
         lh = prev.get("long_horizon")
 
+    if "recorded" in todo:
+        from core.eval.recorded import recorded_section
+
+        t = time.perf_counter()
+        rec = recorded_section(st.recorded_corpus or data, data, bundle, ck_dir, base, split=st.recorded_split,
+                               seconds=st.excerpt_seconds, seed=seed, max_songs=st.recorded_max_songs, verbose=verbose)
+        times["recorded"] = time.perf_counter() - t
+    else:
+        rec = prev.get("recorded")
+
     import torch
 
     now = _dt.datetime.now().isoformat(timespec="seconds")
@@ -280,7 +300,7 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
                "torch": torch.__version__}
     this_command = command or default_command(checkpoint if not hasattr(checkpoint, "vae") else None, data, out,
                                               quick, st.minutes, {k: str(v) for k, v in (ablation_checkpoints or {}).items()},
-                                              seed, refresh)
+                                              seed, refresh, st.recorded_corpus)
     if prev is None:
         ref_n = len(list(Path(abl["reference_dir"]).glob("*.npz")))
         res: dict[str, Any] = {
@@ -302,7 +322,7 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
             res["corpus"] = {**prev["corpus"], "n_test_used": min(len(test), st.max_clips or len(test)),
                              "n_reference": len(list(Path(abl["reference_dir"]).glob("*.npz")))}
     res.update({"settings": _jsonable(dataclasses.asdict(st)), "ablations": abl, "responsiveness": resp,
-                "long_horizon": lh, "figures": figs, "model": streamed_model(bundle, base.encoder, ck_dir)})
+                "long_horizon": lh, "recorded": rec, "figures": figs, "model": streamed_model(bundle, base.encoder, ck_dir)})
     res["comparison"] = comparison_paragraph(abl["rows"], resp, lh, str(index.get("source", "?")), res["corpus"]["n_test_used"])
     times["total"] = time.perf_counter() - t_start
     if prev is None:

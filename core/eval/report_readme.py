@@ -12,9 +12,8 @@ RELATED = [
     "## Beyond the synthesized test split", "",
     "- **Distance to human dance** (FID_k / FID_g / Div against the G1 Moves captures, with their split-half floor): "
     "[`human_dance.md`](human_dance.md), made by `discoforcing eval human`.",
-    "- **Recorded music** (BAS against each held-out song's own beats and another song's, per tempo band and package; "
-    "the music probe on recorded songs): [`../experiments/recorded_music.md`](../experiments/recorded_music.md), "
-    "made by `discoforcing eval recorded`.",
+    "- **Recorded music**, how the songs are fetched, annotated and split, and what training on them changed: "
+    "[`../experiments/recorded_music.md`](../experiments/recorded_music.md).",
     "- **The G1** on the corpus, the model's dance and real human dance in physics: [`../robot/README.md`](../robot/README.md).",
     "",
 ]
@@ -40,6 +39,71 @@ def controls_lines(res: dict) -> list[str]:
         lines.append(f"- The diffusion model attends to T = {m['T']} tokens (l of them in the window, the rest "
                      f"history){mix}.")
     return lines
+
+
+def _rec_row(name: str, r: dict | None) -> str:
+    if not r:
+        return f"| {name} | – | – | – | – | – | – |"
+    return (f"| {name} | {r['songs']} | {fmt(r.get('bas'), 3)} | {fmt(r.get('bas_chance'), 3)} | {fmt(r.get('gain'), 3)} | "
+            f"{fmt(r.get('hit_depth'), 2)} | {fmt(r.get('stop_on_beat'), 2)} |")
+
+
+def recorded_lines(rec: dict | None) -> list[str]:
+    """The recorded-music section: the shipped and the paper's stream and the corpus dancer on
+    the held-out recorded songs, per tempo band and package, and the music probe on them."""
+    if not rec:
+        return []
+    lines = ["## Recorded music (held-out songs)", ""]
+    if rec.get("skipped"):
+        return lines + [f"Not measured: {rec['skipped']}. Import recorded songs with `discoforcing data import-music` "
+                        "(`make checkpoint RECORDED=1` does) and pass the corpus with `--recorded`.", ""]
+    st, dancer = rec["streams"], rec.get("dancer")
+    head = "| | songs | BAS (own beats) | BAS (another song's: chance) | gain | hit depth | stop on beat |"
+    rule = "|---|---|---|---|---|---|---|"
+    lines += [
+        f"{rec['songs']} songs of split `{rec['split']}` of `{rec['corpus']}` (packages {', '.join(rec['packages'])}: "
+        f"never trained on), {rec['seconds']:g} s from the middle of each, streamed by the live engine on a virtual "
+        f"clock (seed {rec['seed']} + i). Beats: {rec['beats']}. Hit depth: the speed on the beat over the largest "
+        "speed between beats (lower = a clearer stop); stop on beat: the share of beat intervals whose speed minimum "
+        "lies within 0.1 beat of a beat.", "", head, rule,
+        _rec_row("**shipped stream** (beat lock, stand still in silence)", st["shipped"]["overall"]),
+        _rec_row("the paper's stream (baseline)", st["paper_stream"]["overall"]),
+        _rec_row("the corpus dancer on the offline annotations", dancer and dancer["overall"]), "",
+        "Per tempo band and package (shipped stream; the paper's stream in brackets):", "", head, rule]
+    for key in ("per_tempo_band", "per_package"):
+        for name, r in st["shipped"][key].items():
+            p = st["paper_stream"][key].get(name) or {}
+            lines.append(f"| {name} | {r['songs']} | {fmt(r.get('bas'), 3)} ({fmt(p.get('bas'), 3)}) | "
+                         f"{fmt(r.get('bas_chance'), 3)} ({fmt(p.get('bas_chance'), 3)}) | {fmt(r.get('gain'), 3)} "
+                         f"({fmt(p.get('gain'), 3)}) | {fmt(r.get('hit_depth'), 2)} ({fmt(p.get('hit_depth'), 2)}) | "
+                         f"{fmt(r.get('stop_on_beat'), 2)} ({fmt(p.get('stop_on_beat'), 2)}) |")
+    probe = rec.get("music_probe") or {}
+    kinds = [k for k in ("vqpae", "librosa") if k in probe]
+    if kinds:
+        names = {"vqpae": "VQ-PAE", "librosa": "librosa baseline"}
+        def cell(k, f):
+            try:
+                return f(probe[k])
+            except (KeyError, TypeError, ZeroDivisionError):
+                return "–"
+        rows = [
+            ("beat phase error, synthesized test split (beats; chance 0.25)", lambda p: fmt(p["synth_test"]["phase_err"], 3)),
+            ("beat phase error, held-out recorded songs", lambda p: fmt(p["recorded_fit_synth"]["phase_err"], 3)),
+            ("ratio recorded / synthesized", lambda p: fmt(p["phase_err_ratio"], 2)),
+            ("songs with the tempo readout within 4 % / an octave off / other",
+             lambda p: f"{p['song_tempo']['within_4pct']:.0%} / {p['song_tempo']['octave']:.0%} / {p['song_tempo']['other']:.0%}"),
+        ]
+        lines += ["", "The music probe (`core.audio.probe`: a ridge map from the music features c_t to beat phase and "
+                  "tempo, fitted on the train split of the report's corpus) and each encoder's own tempo readout "
+                  "(its median after 2 s) against librosa's offline tempo of each excerpt:", "",
+                  "| | " + " | ".join(names[k] for k in kinds) + " |", "|---|" + "---|" * len(kinds)]
+        lines += [f"| {label} | " + " | ".join(cell(k, f) for k in kinds) + " |" for label, f in rows]
+    bt = rec.get("beat_tracker")
+    if bt:
+        lines += ["", f"The causal beat tracker that times beat lock, read {bt['lag_frames']} frames behind the audio "
+                  f"(the shipped latency): phase error {fmt(bt.get('phase_err'), 3)} beats against the offline beats, "
+                  f"tempo within 4 % on {bt['within_4pct']:.0%} of the songs ({bt['octave']:.0%} an octave off)."]
+    return lines + [""]
 
 
 def write_readme(res: dict, out: Path) -> Path:
@@ -146,6 +210,7 @@ def write_readme(res: dict, out: Path) -> Path:
             "![long horizon](long_horizon.png)",
             "",
         ]
+    lines += recorded_lines(res.get("recorded"))
     lines += ["## How this relates to the paper", "", res["comparison"], ""]
     warn = sorted({w for r in rows for w in r.get("warnings", [])})
     if warn:

@@ -9,8 +9,9 @@
   protocol (``core.eval.protocol.generate_split``): the live engine on a virtual clock generates one clip per
   test clip into DIR (with the GT beats), then the metrics against the train split.
 - ``eval report --data CORPUS --out docs/report [--checkpoint DIR] [--quick] [--minutes M]
-  [--ablation-checkpoint NAME=DIR ...]``: protocol + ablations + responsiveness + long horizon, written as
-  README.md, results.json and figures (``core.eval.report.run_report``).
+  [--ablation-checkpoint NAME=DIR ...] [--recorded CORPUS[:SPLIT]]``: protocol + ablations + responsiveness + long
+  horizon + the held-out recorded songs (split ``recorded_test`` of ``--recorded``, default ``--data``; skipped with
+  the reason where there are none), written as README.md, results.json and figures (``core.eval.report.run_report``).
 - ``eval energy --data CORPUS [--checkpoint DIR] [--seconds 40] [--offset 0] [--seeds 2] [--max-clips 4] [--json]``:
   dancing energy (mean joint speed) per 5 s of stream on test clips, free-running vs teacher-forced history
   vs the ground truth (``core.eval.energy.energy_profile``): where a stream's energy goes; with the emitted
@@ -89,8 +90,11 @@ def register(subparsers) -> None:
     g.add_argument("--threads", type=int, default=1,
                    help="[protocol, report] torch threads (default 1: stable per-stream tick times on a shared machine)")
     g.add_argument("--work", default=None, help="[report] folder for the generated clips (default: a new temp dir)")
+    g.add_argument("--recorded", default=None, metavar="CORPUS[:SPLIT]",
+                   help="[report] the corpus holding the held-out recorded songs (data import-music) and their split "
+                        "(default: --data and recorded_test)")
     g.add_argument("--refresh", action="append", default=None, metavar="SECTION",
-                   choices=("ablations", "responsiveness", "long_horizon"),
+                   choices=("ablations", "responsiveness", "long_horizon", "recorded"),
                    help="[report] re-run only this section of the report already in --out, keep the others from its "
                         "results.json (repeatable; the checkpoint's files must be unchanged)")
     g.add_argument("--seconds", type=float, default=40.0, help="[energy] seconds of each clip to stream (default 40)")
@@ -151,7 +155,7 @@ def _report_command(args: argparse.Namespace) -> str:
     import shlex
 
     cmd = ["discoforcing", "eval", "report"]
-    for opt in ("checkpoint", "data", "out", "minutes", "trials", "max_clips", "seconds_cap", "work", "protocol",
+    for opt in ("checkpoint", "data", "out", "recorded", "minutes", "trials", "max_clips", "seconds_cap", "work", "protocol",
                 "sampler", "encoder", "window", "guidance", "ctx", "hist", "beat_lock"):
         v = getattr(args, opt, None)
         if v is not None:
@@ -190,6 +194,11 @@ def handler(args: argparse.Namespace) -> int:
             changes["seconds_cap"] = args.seconds_cap
         if args.trials is not None:
             changes["n_trials"] = args.trials
+        if args.recorded is not None:
+            corpus, _, split = args.recorded.partition(":")
+            changes["recorded_corpus"] = corpus
+            if split:
+                changes["recorded_split"] = split
         st = dataclasses.replace(st, **changes)
         command = _report_command(args)
         res = run_report(args.checkpoint, args.data, args.out, quick=args.quick, minutes=args.minutes,
