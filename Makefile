@@ -44,7 +44,8 @@ DEVICE ?= auto
 # RECORDED=1 adds recorded songs (Debian game-music packages, fetched into data/music, never
 # committed) to the corpus: the train packages join training, nexuiz-music and
 # fretsonfire-songs-muldjord are held out as split recorded_test. The shipped checkpoint was
-# trained without them (RECORDED=0), so the default keeps reproducing it.
+# trained without them (RECORDED=0), so the default keeps reproducing it; trained with them the
+# recipe danced worse to both kinds of music (docs/experiments/recorded_music.md).
 RECORDED ?= 0
 CKPT_FILES := vae.safetensors vae.json feature_norm.safetensors latent_norm.safetensors \
 	music.safetensors music.json df_vqpae.safetensors df_vqpae.json df_librosa.safetensors df_librosa.json \

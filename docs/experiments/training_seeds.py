@@ -24,14 +24,16 @@ from core.eval.protocol import generate_split, link_reference, protocol_for
 from core.eval.responsiveness import responsiveness
 from core.model.bundle import load_bundle
 
-CORPUS = "data/corpus"
+# the synthesized corpus (`discoforcing data synth --out DIR --minutes 60 --seed 0`); a corpus with
+# recorded songs appended would change the FID reference (its train split)
+CORPUS = os.environ.get("CORPUS", "data/corpus")
 torch.set_num_threads(int(os.environ.get("THREADS", "1")))
 out_path = Path(sys.argv[1])
 checkpoints = dict(a.split("=", 1) for a in sys.argv[2:])
 work = Path(tempfile.mkdtemp(prefix="training-seeds-"))
 ref_dir, _ = link_reference(CORPUS, "train", work / "reference")
 protocol = protocol_for(CORPUS)
-out = {"command": "PYTHONPATH=. python docs/experiments/training_seeds.py OUT.json " + " ".join(sys.argv[2:]),
+out = {"command": f"CORPUS={CORPUS} PYTHONPATH=. python docs/experiments/training_seeds.py OUT.json " + " ".join(sys.argv[2:]),
        "rows": {}}
 for name, ck in checkpoints.items():
     bundle = load_bundle(ck)
