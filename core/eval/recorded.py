@@ -185,15 +185,19 @@ def _r(x: float, nd: int = 4) -> float:
 
 def recorded_eval(corpus_dir: str | Path, checkpoint=None, split: str = "test", seconds: float = 30.0,
                   controls: Controls = Controls(), seed: int = 0, max_songs: int | None = None,
-                  verbose: bool = False) -> dict[str, Any]:
-    """The model and the corpus dancer on the held-out recorded songs (see the module doc)."""
+                  verbose: bool = False, excerpts: Sequence[Excerpt] | None = None,
+                  with_dancer: bool = True) -> dict[str, Any]:
+    """The model and the corpus dancer on the held-out recorded songs (see the module doc);
+    ``excerpts``: the songs' excerpts already cut (``middle_excerpts``), to stream several
+    configurations on one cut."""
     from core.eval.engines import checkpoint_name
 
     t0 = time.perf_counter()
-    ex = middle_excerpts(corpus_dir, split, seconds, max_songs)
+    ex = middle_excerpts(corpus_dir, split, seconds, max_songs) if excerpts is None else list(excerpts)
     streams = stream_excerpts(checkpoint, ex, controls, seed, verbose)
     model = score_motion([s["joints"] for s in streams], ex)
-    dancer = score_motion([e.dancer for e in ex], ex) if all(e.dancer is not None for e in ex) else None
+    dancer = (score_motion([e.dancer for e in ex], ex)
+              if with_dancer and all(e.dancer is not None for e in ex) else None)
     ticks = np.asarray([s["tick_ms_p50"] for s in streams])
     return {"corpus": str(corpus_dir), "split": split, "checkpoint": checkpoint_name(checkpoint),
             "seconds": seconds, "seed": seed, "songs": len(ex), "packages": sorted({e.package for e in ex}),
@@ -252,6 +256,14 @@ def _tempo_shares(rows: Sequence[dict[str, Any]]) -> dict[str, float]:
             "other": _r(sum(not r["within_4pct"] and not r["octave"] for r in rows) / n)}
 
 
+def tracker_lag(controls: Controls = Controls()) -> int:
+    """Frames the shown frame trails the audio head: the sampler's window plus beat lock's delay
+    (what the beat tracker answers for in the engine)."""
+    from core.motion.beat_lock import BeatLockParams
+
+    return int(controls.window + BeatLockParams().delay)
+
+
 def beat_tracker_probe(excerpts: Sequence[Excerpt], lag: int, skip_seconds: float = 2.0) -> dict[str, Any]:
     """The causal beat tracker that times beat lock (``core.audio.beat_tracker``), scored like
     the encoders' probe but without a fit: its beat phase of frame t - ``lag``, read when the
@@ -287,11 +299,12 @@ def beat_tracker_probe(excerpts: Sequence[Excerpt], lag: int, skip_seconds: floa
 
 def music_probe_recorded(corpus_dir: str | Path, synth_corpus: str | Path, checkpoint=None, split: str = "test",
                          seconds: float = 30.0, kinds: Sequence[str] = ("vqpae", "librosa"),
-                         max_songs: int | None = None, train_songs: int | None = None) -> dict[str, Any]:
+                         max_songs: int | None = None, train_songs: int | None = None,
+                         excerpts: Sequence[Excerpt] | None = None) -> dict[str, Any]:
     """The rhythm probe of each encoder: fitted on the synthesized train split, scored on the
-    synthesized test split and on the recorded ``split``; fitted on the recorded train songs
-    (their middle excerpts; at most ``train_songs``, 0 = leave this fit out), scored on the
-    recorded ``split``; and the per-song tempo readout."""
+    synthesized test split and on the recorded ``split`` (or its ``excerpts``, already cut);
+    fitted on the recorded train songs (their middle excerpts; at most ``train_songs``, 0 = leave
+    this fit out), scored on the recorded ``split``; and the per-song tempo readout."""
     from core.audio.encoder import make_encoder
     from core.audio.probe import _split_rows, score_rows
 
@@ -300,7 +313,7 @@ def music_probe_recorded(corpus_dir: str | Path, synth_corpus: str | Path, check
         from core.model.bundle import DEFAULT_CHECKPOINT_DIR as ckpt_dir
     else:
         ckpt_dir = checkpoint
-    test_ex = middle_excerpts(corpus_dir, split, seconds, max_songs)
+    test_ex = middle_excerpts(corpus_dir, split, seconds, max_songs) if excerpts is None else list(excerpts)
     train_ex = middle_excerpts(corpus_dir, "train", seconds, train_songs) if train_songs != 0 else []
     out: dict[str, Any] = {"songs": len(test_ex), "train_songs": len(train_ex), "checkpoint": str(ckpt_dir)}
     with tempfile.TemporaryDirectory() as tmp:
@@ -332,7 +345,6 @@ def recorded_section(corpus_dir: str | Path, synth_corpus: str | Path, checkpoin
     split of ``synth_corpus``). ``{"skipped": why}`` when ``corpus_dir`` has no such songs, so a
     report on a synthesized corpus alone still writes."""
     from core.engine import PAPER_STREAM
-    from core.motion.beat_lock import BeatLockParams
 
     t0 = time.perf_counter()
     try:
@@ -343,20 +355,21 @@ def recorded_section(corpus_dir: str | Path, synth_corpus: str | Path, checkpoin
         return {"skipped": f"{corpus_dir}: {len(ex)} recorded song(s) with a beat in split {split!r}; "
                            "the chance level needs two", "corpus": str(corpus_dir), "split": split}
     streams: dict[str, Any] = {}
+    dancer = None
     for name, ctl in (("shipped", controls), ("paper_stream", dataclasses.replace(controls, **PAPER_STREAM))):
-        s = stream_excerpts(checkpoint, ex, ctl, seed, verbose)
-        streams[name] = {**score_motion([x["joints"] for x in s], ex), "controls": dataclasses.asdict(ctl),
-                         "tick_ms_p50_median": _r(float(np.median([x["tick_ms_p50"] for x in s])), 3)}
-    dancer = score_motion([e.dancer for e in ex], ex) if all(e.dancer is not None for e in ex) else None
+        r = recorded_eval(corpus_dir, checkpoint, split, seconds, ctl, seed, verbose=verbose, excerpts=ex,
+                          with_dancer=not streams)
+        dancer = dancer or r["dancer"]
+        streams[name] = {**r["model"], "controls": r["controls"], "tick_ms_p50_median": r["tick_ms_p50_median"]}
     kinds = ["librosa"]
     if checkpoint_dir is not None and (Path(checkpoint_dir) / "music.safetensors").is_file():
         kinds.insert(0, "vqpae")
     probe = music_probe_recorded(corpus_dir, synth_corpus, checkpoint_dir, split, seconds, kinds=kinds,
-                                 max_songs=max_songs, train_songs=0)
-    lag = controls.window + BeatLockParams().delay
+                                 train_songs=0, excerpts=ex)
     return {"corpus": str(corpus_dir), "synth_corpus": str(synth_corpus), "split": split, "seconds": seconds,
             "seed": seed, "songs": len(ex), "packages": sorted({e.package for e in ex}),
             "licences": sorted({e.licence for e in ex}),
             "beats": "librosa.beat.beat_track (defaults) on each excerpt; chance = the next song's beats",
             "streams": streams, "dancer": dancer, "music_probe": probe,
-            "beat_tracker": beat_tracker_probe(ex, lag), "elapsed_s": round(time.perf_counter() - t0, 1)}
+            "beat_tracker": beat_tracker_probe(ex, tracker_lag(controls)),
+            "elapsed_s": round(time.perf_counter() - t0, 1)}

@@ -41,11 +41,13 @@ def controls_lines(res: dict) -> list[str]:
     return lines
 
 
-def _rec_row(name: str, r: dict | None) -> str:
+def _rec_row(name: str, r: dict | None, paper: dict | None = None) -> str:
+    """One row of the recorded-music tables; with ``paper``, its figures in brackets after each."""
+    keys = (("bas", 3), ("bas_chance", 3), ("gain", 3), ("hit_depth", 2), ("stop_on_beat", 2))
     if not r:
-        return f"| {name} | – | – | – | – | – | – |"
-    return (f"| {name} | {r['songs']} | {fmt(r.get('bas'), 3)} | {fmt(r.get('bas_chance'), 3)} | {fmt(r.get('gain'), 3)} | "
-            f"{fmt(r.get('hit_depth'), 2)} | {fmt(r.get('stop_on_beat'), 2)} |")
+        return f"| {name} | – |" + " – |" * len(keys)
+    cells = [fmt(r.get(k), nd) + (f" ({fmt(paper.get(k), nd)})" if paper is not None else "") for k, nd in keys]
+    return f"| {name} | {r['songs']} | " + " | ".join(cells) + " |"
 
 
 def recorded_lines(rec: dict | None) -> list[str]:
@@ -71,33 +73,23 @@ def recorded_lines(rec: dict | None) -> list[str]:
         _rec_row("the corpus dancer on the offline annotations", dancer and dancer["overall"]), "",
         "Per tempo band and package (shipped stream; the paper's stream in brackets):", "", head, rule]
     for key in ("per_tempo_band", "per_package"):
-        for name, r in st["shipped"][key].items():
-            p = st["paper_stream"][key].get(name) or {}
-            lines.append(f"| {name} | {r['songs']} | {fmt(r.get('bas'), 3)} ({fmt(p.get('bas'), 3)}) | "
-                         f"{fmt(r.get('bas_chance'), 3)} ({fmt(p.get('bas_chance'), 3)}) | {fmt(r.get('gain'), 3)} "
-                         f"({fmt(p.get('gain'), 3)}) | {fmt(r.get('hit_depth'), 2)} ({fmt(p.get('hit_depth'), 2)}) | "
-                         f"{fmt(r.get('stop_on_beat'), 2)} ({fmt(p.get('stop_on_beat'), 2)}) |")
+        lines += [_rec_row(name, r, st["paper_stream"][key].get(name) or {}) for name, r in st["shipped"][key].items()]
     probe = rec.get("music_probe") or {}
-    kinds = [k for k in ("vqpae", "librosa") if k in probe]
-    if kinds:
-        names = {"vqpae": "VQ-PAE", "librosa": "librosa baseline"}
-        def cell(k, f):
-            try:
-                return f(probe[k])
-            except (KeyError, TypeError, ZeroDivisionError):
-                return "–"
-        rows = [
-            ("beat phase error, synthesized test split (beats; chance 0.25)", lambda p: fmt(p["synth_test"]["phase_err"], 3)),
-            ("beat phase error, held-out recorded songs", lambda p: fmt(p["recorded_fit_synth"]["phase_err"], 3)),
-            ("ratio recorded / synthesized", lambda p: fmt(p["phase_err_ratio"], 2)),
-            ("songs with the tempo readout within 4 % / an octave off / other",
-             lambda p: f"{p['song_tempo']['within_4pct']:.0%} / {p['song_tempo']['octave']:.0%} / {p['song_tempo']['other']:.0%}"),
-        ]
+    names = {k: v for k, v in (("vqpae", "VQ-PAE"), ("librosa", "librosa baseline")) if k in probe}
+    if names:
+        def tempo(p: dict) -> str:
+            t = p.get("song_tempo")
+            return f"{t['within_4pct']:.0%} / {t['octave']:.0%} / {t['other']:.0%}" if t else "–"
+        rows = [("beat phase error, synthesized test split (beats; chance 0.25)",
+                 lambda p: fmt(p["synth_test"]["phase_err"], 3)),
+                ("beat phase error, held-out recorded songs", lambda p: fmt(p["recorded_fit_synth"]["phase_err"], 3)),
+                ("ratio recorded / synthesized", lambda p: fmt(p.get("phase_err_ratio"), 2)),
+                ("songs with the tempo readout within 4 % / an octave off / other", tempo)]
         lines += ["", "The music probe (`core.audio.probe`: a ridge map from the music features c_t to beat phase and "
                   "tempo, fitted on the train split of the report's corpus) and each encoder's own tempo readout "
                   "(its median after 2 s) against librosa's offline tempo of each excerpt:", "",
-                  "| | " + " | ".join(names[k] for k in kinds) + " |", "|---|" + "---|" * len(kinds)]
-        lines += [f"| {label} | " + " | ".join(cell(k, f) for k in kinds) + " |" for label, f in rows]
+                  "| | " + " | ".join(names.values()) + " |", "|---|" + "---|" * len(names)]
+        lines += [f"| {label} | " + " | ".join(f(probe[k]) for k in names) + " |" for label, f in rows]
     bt = rec.get("beat_tracker")
     if bt:
         lines += ["", f"The causal beat tracker that times beat lock, read {bt['lag_frames']} frames behind the audio "

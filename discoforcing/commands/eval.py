@@ -222,7 +222,8 @@ def handler(args: argparse.Namespace) -> int:
 
         import torch
 
-        from core.eval.recorded import beat_tracker_probe, middle_excerpts, music_probe_recorded, recorded_eval
+        from core.eval.recorded import (beat_tracker_probe, middle_excerpts, music_probe_recorded, recorded_eval,
+                                         tracker_lag)
 
         torch.set_num_threads(max(1, args.threads))
         if args.no_stream and args.synth is None:
@@ -239,10 +240,7 @@ def handler(args: argparse.Namespace) -> int:
             res = recorded_eval(args.data, args.checkpoint, args.split, args.excerpt_seconds, ctl, args.seed,
                                 args.max_clips, verbose=not args.json)
         # the beat tracker that times beat lock, at the shipped latency (the window + the lock's delay)
-        from core.engine import Controls
-        from core.motion.beat_lock import BeatLockParams
-
-        lag = Controls().window + BeatLockParams().delay
+        lag = tracker_lag()
         res["beat_tracker"] = {"recorded": beat_tracker_probe(
             middle_excerpts(args.data, args.split, args.excerpt_seconds, args.max_clips), lag)}
         if args.synth is not None:
