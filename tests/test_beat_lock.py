@@ -98,6 +98,42 @@ def test_told_of_a_new_song_the_tracker_hears_its_tempo_within_three_seconds():
     assert len(beats) >= 8 and np.mean(off <= 2.0) >= 0.8, off
 
 
+def _first_on_click_run(b_bpm: float = 140.0, **kw) -> int | None:
+    """Frames after a switch from 90 bpm clicks to ``b_bpm`` clicks until the first of three
+    reported beats in a row that each lie within 2 frames of a click of the new track."""
+    a, b = clicks(90.0, 10.0), clicks(b_bpm, 10.0, offset_s=0.23, seed=1)
+    y = np.concatenate([a, b])
+    switch = len(a) // HOP
+    tr = BeatTracker(lag=13, **kw)
+    beats = []
+    for i in range(len(y) // HOP):
+        if i == switch:
+            tr.new_song()
+        s = tr.step(y[i * HOP:(i + 1) * HOP])
+        if s.beat and s.frame >= switch:
+            beats.append(s.frame - switch)
+    truth = (0.23 + np.arange(0, 10, 60.0 / b_bpm)) * FPS
+    on = np.min(np.abs(np.array(beats)[:, None] - truth[None, :]), axis=1) <= 2
+    return next((beats[i] for i in range(len(on) - 2) if on[i:i + 3].all()), None)
+
+
+def test_a_new_songs_beat_path_is_rescored_at_its_new_tempo():
+    # from 1 s of the new song its tempo is read on the comb of its multiples, and the beat path
+    # over what has been heard of the song is recomputed at that tempo, so the reported beats are
+    # on the new clicks from the first; the settings before (2 s, one lag, the path as the old
+    # tempo left it) take two seconds
+    assert _first_on_click_run() <= 10
+    assert _first_on_click_run(comb=0, rescore=False, min_new_s=2.0) >= 45
+
+
+def test_without_a_switch_the_new_song_options_change_nothing():
+    # the comb, the rescored path and the 1-s start act only in a new song's first 8 s
+    y = clicks(128.0, 12.0)
+    a, _ = track(y)
+    b, _ = track(y, comb=0, rescore=False, min_new_s=2.0)
+    assert a == b
+
+
 def test_frames_before_a_switch_keep_the_old_songs_beats():
     y = clicks(120.0, 6.0)
     tr = BeatTracker(lag=13)

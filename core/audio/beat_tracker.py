@@ -20,11 +20,20 @@ near-silent bands flicker and on some tracks the tempo locked at 2/3 of the beat
 sit one frame before librosa's offline ones (its frames end where librosa's are centred), on
 synthesized and recorded training songs alike, so they are read ``offset`` (1) frame later.
 
+*The tempo* is librosa's estimate run on the past (the autocorrelation of the onset envelope
+over the last 8 s, times a log-normal prior around 120 bpm), scored on the comb of 1-3 beat
+periods rather than at one lag (``comb``): a pattern that repeats every 1.5 beats then no longer
+passes for the beat, and the autocorrelation is divided by the window's own, so a short window
+does not favour fast tempi.
+
 *A new song* (``new_song``, which the engine calls when the program switches source): the
 tempo is then read from the new song's audio only, with the window spanning what has been
-heard of it, once ``min_new_s`` of it has been heard (the old tempo holds until then); the
-beat path starts afresh on the new onsets, and frames before the switch keep the old song's
-beats. Without it the 8-s tempo window holds the old song for seconds after a switch.
+heard of it, once ``min_new_s`` (1 s) of it has been heard (the old tempo holds until then);
+the beat path starts afresh on the new onsets, and each time the new song's tempo changes the
+path over what has been heard of it is recomputed at that tempo (``rescore``), so it does not
+keep the beats the old tempo placed. Frames before the switch keep the old song's beats.
+Without it the 8-s tempo window holds the old song for seconds after a switch
+(``docs/experiments/switch-relock.md``).
 
 ``step(HOP samples)`` returns the beat phase of the shown frame in [0, 1) (0 on a beat) and
 whether a beat falls on it. Everything is hand-written numpy because it must run per frame on
@@ -34,6 +43,7 @@ the audio heard so far, in well under a millisecond; librosa's own tracker (2-4 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -58,12 +68,22 @@ class BeatState:
     loudness_db: float  # RMS dBFS of the newest hop
 
 
+@lru_cache(maxsize=HISTORY)
+def _window_ac(span: int, n: int) -> np.ndarray:
+    """Autocorrelation (lag 0 = 1) of a Hann window of ``span`` frames: what a window that short
+    does to the envelope's autocorrelation at each lag, divided out so it does not favour fast
+    tempi."""
+    w = np.hanning(span)
+    ac = np.fft.irfft(np.abs(np.fft.rfft(w, 2 * n)) ** 2)[:n]
+    return ac / (ac[0] + 1e-9)
+
+
 class BeatTracker:
     """Online Ellis DP on a log-mel flux onset envelope; see the module docstring."""
 
     def __init__(self, lag: int = 10, tightness: float = 100.0, low_weight: float = 0.0, top_db: float | None = 80.0,
-                 offset: int = 1, min_new_s: float = 2.0,
-                 refine: bool = False, settle: int = 0) -> None:
+                 offset: int = 1, min_new_s: float = 1.0,
+                 refine: bool = False, settle: int = 0, rescore: bool = True, comb: int = 3) -> None:
         if lag < 0:
             raise ValueError(f"lag must be >= 0 frames, got {lag}")
         self.lag = int(lag)
@@ -77,6 +97,12 @@ class BeatTracker:
         # estimates (4 frames apart) agree within 4 %; short-window estimates jump between
         # metrical levels for a second or two (docs/experiments/switch-relock.md)
         self.settle = max(0, int(settle))
+        # rescore: when a new song's tempo changes, its beat path is recomputed over what has
+        # been heard of the song with the new period (the DP so far ran on the old song's)
+        self.rescore = bool(rescore)
+        # comb > 0: the tempo is scored on the autocorrelation (divided by the window's own, so a
+        # short window does not favour fast tempi) at 1..comb beat periods, not at one
+        self.comb = max(0, int(comb))
         self.t = _tables()
         self._hann = np.hanning(HISTORY)
         self._prior = np.exp(self.t.log_prior)
@@ -87,12 +113,14 @@ class BeatTracker:
         self._prev_db = np.full(N_MELS, -100.0)
         self._ref_db = -100.0
         self._env = np.zeros(HISTORY)  # onset envelope the beats are placed on, newest last
+        self._o = np.zeros(HISTORY)  # the same, scaled as the DP took it
         self._env_full = np.zeros(HISTORY)  # full-band envelope the tempo is read from
         self._cum = np.zeros(HISTORY)  # DP cumulative score
         self._link = np.full(HISTORY, -1, dtype=np.int64)  # absolute frame of the previous beat
         self._loud = np.full(HISTORY, -120.0)  # RMS dBFS per frame, newest last
         self._beats: list[int] = []  # the last backtrace
         self._ac_smooth: np.ndarray | None = None
+        self._fresh = False  # the tempo window is a new song's, shorter than HISTORY
         self._period = 60.0 * FPS / 120.0
         self._scale = 1.0  # running onset scale (the DP wants a unit-free envelope)
         self.frame = -1
@@ -147,12 +175,20 @@ class BeatTracker:
         o = onset / (self._scale + 1e-6)
         self._env[:-1] = self._env[1:]
         self._env[-1] = onset
+        self._o[:-1] = self._o[1:]
+        self._o[-1] = o
         self._env_full[:-1] = self._env_full[1:]
         self._env_full[-1] = full
         self._loud[:-1] = self._loud[1:]
         self._loud[-1] = loud
         if self.frame % 4 == 0:
-            self._period = self._adopt(self._tempo_period())
+            period = self._adopt(self._tempo_period())
+            heard = self.frame - self._song_start + 1
+            if (self.rescore and self._switched and heard < HISTORY
+                    and abs(period / self._period - 1.0) > 0.02):
+                self._period = period
+                self._rescore(heard - 1)
+            self._period = period
         self._dp_step(o)
         self._state = self._read(loud)
         return self._state
@@ -170,23 +206,37 @@ class BeatTracker:
     def _tempo_period(self) -> float:
         """librosa's tempo estimate, run on the past: the Hann-windowed autocorrelation of the
         full-band envelope (the low-band weighting that places beats well picks the wrong
-        octave more often), averaged over time, times its log-normal prior around 120 bpm."""
+        octave more often), averaged over time, times its log-normal prior around 120 bpm.
+        With ``comb``, each candidate period is scored on the mean autocorrelation at 1..comb
+        periods (those within half the window), divided by the window's own autocorrelation."""
         t = self.t
         heard = self.frame - self._song_start + 1  # frames of the song now playing
         if self._switched and heard < min(self.min_new, HISTORY):
             return self._period  # too little of a new song yet: the old tempo holds
         n = len(self._env_full)
-        if not self._switched or heard >= n:
-            o = (self._env_full - self._env_full.mean()) * self._hann
-        else:  # the window spans what has been heard of this song
-            o = np.zeros(n)
-            seg = self._env_full[n - heard:]
-            o[n - heard:] = (seg - seg.mean()) * np.hanning(heard)
+        span = n if not self._switched or heard >= n else heard
+        o = np.zeros(n)
+        seg = self._env_full[n - span:]
+        o[n - span:] = (seg - seg.mean()) * (self._hann if span == n else np.hanning(span))
         ac = np.fft.irfft(np.abs(np.fft.rfft(o, 2 * n)) ** 2)[:n]
         ac = ac / (ac[0] + 1e-9)
+        # the comb acts while a new song's window is short; the steady state is librosa's
+        # estimate as it was (on recorded songs the comb there cost beat lock BAS)
+        fresh = self._switched and span < n
+        if fresh != self._fresh:
+            self._ac_smooth, self._fresh = None, fresh
+        comb = self.comb if fresh else 0
+        if comb:  # longer lags than half the window rest on too few pairs of frames
+            ac = np.where(np.arange(n) < span // 2, ac / np.maximum(_window_ac(span, n), 1e-3), 0.0)
         self._ac_smooth = ac if self._ac_smooth is None else 0.9 * self._ac_smooth + 0.1 * ac
         ac = np.maximum(self._ac_smooth, 0.0)
-        score = _interp(ac, t.periods) * self._prior
+        if comb:
+            lags = t.periods[:, None] * np.arange(1, comb + 1)[None, :]
+            use = lags < span // 2
+            use[:, 0] = True
+            score = (_interp(ac, lags) * use).sum(axis=1) / use.sum(axis=1) * self._prior
+        else:
+            score = _interp(ac, t.periods) * self._prior
         k = int(np.argmax(score))
         if not self.refine:
             return float(t.periods[k])
@@ -212,24 +262,55 @@ class BeatTracker:
         return self._period
 
     def _dp_step(self, o: float) -> None:
-        P = self._period
-        n = HISTORY
-        lo, hi = int(round(2 * P)), max(1, int(round(P / 2)))
-        # candidates s = frame - d for d in [hi, lo], i.e. ring positions n-1-d (after the shift)
-        d = np.arange(hi, min(lo, n - 1) + 1)
         self._cum[:-1] = self._cum[1:]
         self._link[:-1] = self._link[1:]
-        prev = self._cum[n - 1 - d]
-        cand = prev - self.tightness * np.log(d / P) ** 2
-        k = int(np.argmax(cand))
-        if cand[k] > 0.0:
-            self._cum[-1] = o + cand[k]
-            self._link[-1] = self.frame - int(d[k])
-        else:
-            self._cum[-1] = o
-            self._link[-1] = -1
+        self._dp_at(HISTORY - 1, self.frame, o)
         if self._cum[-1] > 1e9:  # keep the running sum bounded over hours; argmax is unchanged
             self._cum -= 1e9
+
+    def _dp_at(self, i: int, frame: int, o: float) -> None:
+        """The DP's recursion for ring position ``i`` (absolute ``frame``) at the running period."""
+        P = self._period
+        lo, hi = int(round(2 * P)), max(1, int(round(P / 2)))
+        # candidates s = frame - d for d in [hi, lo], i.e. ring positions i-d
+        d = np.arange(hi, min(lo, i) + 1)
+        if len(d) == 0:
+            self._cum[i], self._link[i] = o, -1
+            return
+        cand = self._cum[i - d] - self.tightness * np.log(d / P) ** 2
+        k = int(np.argmax(cand))
+        if cand[k] > 0.0:
+            self._cum[i] = o + cand[k]
+            self._link[i] = frame - int(d[k])
+        else:
+            self._cum[i] = o
+            self._link[i] = -1
+
+    def _rescore(self, n_song: int) -> None:
+        """Recompute the DP over the last ``n_song`` frames (the new song's, before this one)
+        at the running period. Called before ``_dp_step`` shifts the ring, so ring position
+        ``n - 1`` is frame ``self.frame - 1`` while ``_o``'s last entry is this frame. The
+        transition penalties are the same for every frame, so they are computed once (the
+        loop runs at most 8 s of frames, once per tempo change of a new song)."""
+        n = HISTORY
+        P = self._period
+        lo, hi = int(round(2 * P)), max(1, int(round(P / 2)))
+        d = np.arange(hi, min(lo, n - 1) + 1)
+        pen = self.tightness * np.log(d / P) ** 2
+        cum, link, o = self._cum, self._link, self._o
+        first = self.frame - n  # absolute frame of ring position 0
+        for j in range(n - n_song, n):
+            if j - d[0] < 0:
+                cum[j], link[j] = o[j - 1], -1
+                continue
+            m = d[d <= j] if j < d[-1] else d
+            cand = cum[j - m] - pen[: len(m)]
+            k = int(np.argmax(cand))
+            if cand[k] > 0.0:
+                cum[j], link[j] = o[j - 1] + cand[k], first + j - int(m[k])
+            else:
+                cum[j], link[j] = o[j - 1], -1
+        self._beats = []  # the old period's path no longer earns the continuity bonus
 
     def _backtrace(self) -> list[int]:
         """Beats (absolute frames, oldest first) on the best path ending in the last period."""
@@ -304,3 +385,4 @@ class BeatTracker:
         at = float(self._env[idx].mean())
         mean = float(self._env[-4 * FPS:].mean()) + 1e-6
         return float(np.clip((at / mean - 1.0) / 2.0, 0.0, 1.0))
+

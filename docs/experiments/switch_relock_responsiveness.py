@@ -11,7 +11,9 @@ tempo once N consecutive estimates agree (``BeatTracker(settle=N)``). With ``FRE
 only "told" runs, beat lock's clock taking gain G for the first seconds of the new song
 (``BeatLockParams.fresh_gain``; ``none`` = the steady-state gain, as before the fresh mode).
 ``SEEDS=0,100`` (the default) picks the sampling seeds; ``TRACKER="min_new_s=1.5"`` passes
-keyword arguments to the engine's ``BeatTracker``.
+keyword arguments to the engine's ``BeatTracker``, ``LOCK="m_band=0.1"`` fields of its
+``BeatLockParams``; ``CORPUS`` (default data/synth, the
+synthesized corpus the report reads) the corpus whose split the trials take.
 """
 import functools
 import json
@@ -37,6 +39,13 @@ if fresh:
     _orig = Engine._beat_lock_params
     Engine._beat_lock_params = staticmethod(lambda c: dataclasses.replace(
         _orig(c), fresh_gain=None if fresh == "none" else float(fresh)))
+# LOCK="m_band=0.1": BeatLockParams fields over the engine's
+lock_kw = {k: float(v) for k, v in (kv.split("=") for kv in os.environ.get("LOCK", "").split(",") if kv)}
+if lock_kw:
+    import dataclasses
+
+    _orig_lock = Engine._beat_lock_params
+    Engine._beat_lock_params = staticmethod(lambda c: dataclasses.replace(_orig_lock(c), **lock_kw))
 # TRACKER="unbiased=1,min_new_s=1.5": BeatTracker keyword arguments for the engine's tracker
 tracker_kw = {k: float(v) for k, v in (kv.split("=") for kv in os.environ.get("TRACKER", "").split(",") if kv)}
 if settle or tracker_kw:
@@ -46,15 +55,17 @@ if settle or tracker_kw:
     core.engine.BeatTracker = functools.partial(BeatTracker, **({"settle": settle} if settle else {}), **tracker_kw)
 out = {"command": "PYTHONPATH=. python docs/experiments/switch_relock_responsiveness.py OUT.json", "rows": {}}
 splits = sys.argv[2:] or ["test", "val"]
+corpus = os.environ.get("CORPUS", "data/synth")
 for split in splits:
     for seed in seeds:
         variants = (("told", told), ("untold", lambda self, tau: False))
-        for name, fn in (variants[:1] if settle or fresh or tracker_kw else variants):
+        for name, fn in (variants[:1] if settle or fresh or tracker_kw or lock_kw else variants):
             name = f"{name}, settle {settle}" if settle else name
             name = f"{name}, fresh gain {fresh}" if fresh else name
             name = f"{name}, tracker {os.environ['TRACKER']}" if tracker_kw else name
+            name = f"{name}, lock {os.environ['LOCK']}" if lock_kw else name
             Engine._new_song_starts = fn
-            r = responsiveness(bundle, "data/corpus", ctl, n_trials=12, seed=seed, split=split)
+            r = responsiveness(bundle, corpus, ctl, n_trials=12, seed=seed, split=split)
             ra = r["realign_beats"]["per_trial"]
             anti = r["realign_beats_antiphase"]["per_trial"]
             row = {"split": split, "seed": seed, "realign_beats": ra, "antiphase": anti,

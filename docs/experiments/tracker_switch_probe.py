@@ -8,8 +8,10 @@ against B's beats over seconds 0-3 and 3-8 after the switch. Without switches, t
 phase error and tempo accuracy (``core.eval.recorded.beat_tracker_probe``) check the steady state.
 
 Variants: whether the tracker is told of the switch (``new_song``), ``min_new_s``, whether
-the tempo's period is refined on the comb of its multiples (``refine``), and whether a new
-song's tempo is adopted only once ``settle`` consecutive estimates agree.
+the tempo's period is refined on the comb of its multiples (``refine``), whether a new
+song's tempo is adopted only once ``settle`` consecutive estimates agree, and whether a new
+song's tempo is scored on the comb of 1-3 periods (``comb``) and its beat path recomputed at
+each new tempo (``rescore``). The shipped tracker is "told, min 1 s, comb 3, rescored".
 
     PYTHONPATH=. python docs/experiments/tracker_switch_probe.py --songs DIR [DIR ...] --out OUT.json
     PYTHONPATH=. python docs/experiments/tracker_switch_probe.py --corpus data/corpus --split val --out OUT.json
@@ -67,7 +69,7 @@ def corpus_excerpts(corpus: str, split: str, min_seconds: float = 18.0) -> list[
 
 def make_tracker(v: dict) -> BeatTracker:
     return BeatTracker(lag=LAG, min_new_s=v.get("min_new_s", 2.0), refine=v.get("refine", False),
-                       settle=v.get("settle", 0))
+                       settle=v.get("settle", 0), comb=v.get("comb", 0), rescore=v.get("rescore", False))
 
 
 def relock(tr_beats: np.ndarray, b_beats: np.ndarray, tol: int = 3, run: int = 3) -> int | None:
@@ -125,6 +127,11 @@ VARIANTS = {
     "told, min 2 s, refined period": {"tell": True, "min_new_s": 2.0, "refine": True},
     "told, min 2 s, settle 3": {"tell": True, "min_new_s": 2.0, "settle": 3},
     "told, min 2 s, settle 5": {"tell": True, "min_new_s": 2.0, "settle": 5},
+    "told, min 1 s, comb 3, rescored": {"tell": True, "min_new_s": 1.0, "comb": 3, "rescore": True},
+    "told, min 0.75 s, comb 3, rescored": {"tell": True, "min_new_s": 0.75, "comb": 3, "rescore": True},
+    "told, min 2 s, comb 3, rescored": {"tell": True, "min_new_s": 2.0, "comb": 3, "rescore": True},
+    "told, min 1 s, comb 3": {"tell": True, "min_new_s": 1.0, "comb": 3},
+    "told, min 1 s, rescored": {"tell": True, "min_new_s": 1.0, "rescore": True},
 }
 
 
