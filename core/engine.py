@@ -335,10 +335,13 @@ class Engine:
         try:
             self.program.ensure((tau + 1) * HOP)
             samples = self.program.read(tau * HOP, HOP)
+            new_song = self._new_song_starts(tau)
+            if new_song and callable(getattr(self.enc_stream, "new_song", None)):
+                self.enc_stream.new_song()  # an encoder with a beat tracker of its own
             c = np.asarray(self.enc_stream.step(samples), dtype=np.float32)
             readout = self.enc_stream.readout()
             self.tracker.lag = self.latency_frames  # the tracker answers for the frame being shown
-            if self._new_song_starts(tau):
+            if new_song:
                 self.tracker.new_song()
             self.tracker.step(samples)
         except Exception as e:

@@ -255,3 +255,54 @@ def test_the_numpy_stream_equals_the_torch_module_on_the_shipped_weights():
     assert np.array_equal(rows[:, :v], ref[:, :v])  # the same RVQ codes on every frame
     ref32 = model.encode_audio(audio)[:n]  # the float32 module: its atan2 phase rounds differently
     assert np.abs(rows - ref32).max() <= 1e-3
+
+
+def test_the_beat_trackers_channels_as_input_stay_causal_and_stream_like_offline(music):
+    # tracker_input: the causal beat tracker's phase and tempo beside the log-mel; the NumPy
+    # twin runs its own tracker per tick, the torch module reads it over the whole stream
+    from dataclasses import replace
+
+    torch.manual_seed(0)
+    enc = VQPAEEncoder(model=VQPAE(replace(VQPAEConfig(), tracker_input=True)))
+    assert enc.model.encoder.inp.in_channels == enc.model.cfg.n_mels + 3
+    tau = 90
+    other = music.copy()
+    other[(tau + 1) * HOP :] = np.random.default_rng(5).uniform(-1, 1, len(music) - (tau + 1) * HOP)
+    a, b = enc.encode_offline(music), enc.encode_offline(other)
+    assert np.array_equal(a[: tau + 1], b[: tau + 1]) and not np.allclose(a[tau + 1 :], b[tau + 1 :])
+    s = enc.stream()
+    rows = np.stack([s.step(music[i * HOP : (i + 1) * HOP]) for i in range(len(a))])
+    assert np.abs(rows - a).max() <= 1e-5
+    # the tracker channels reach c_t: the same audio without them encodes differently
+    torch.manual_seed(0)
+    plain = VQPAEEncoder(model=VQPAE(VQPAEConfig()))
+    assert not np.allclose(plain.encode_offline(music), a)
+
+
+def test_train_tiny_with_the_tracker_as_input(tmp_path, corpus):
+    from core.train.music import train_music
+
+    m = train_music(corpus, tmp_path / "ck", preset="tiny", steps=4, progress=False, config={"tracker_input": True})
+    assert np.isfinite(m["val_recon"]) and m["train_beat"] is not None
+    enc = make_encoder("vqpae", tmp_path / "ck")
+    assert enc.model.cfg.tracker_input and enc.dim == m["dim"]
+    x, _ = click_track(120.0, 4.0, seed=2)
+    assert np.abs(np.stack([enc.stream().push(x)])[0] - enc.encode_offline(x)).max() <= 1e-5
+
+
+def test_a_new_song_reaches_the_encoders_own_tracker():
+    from dataclasses import replace
+
+    torch.manual_seed(0)
+    enc = VQPAEEncoder(model=VQPAE(replace(VQPAEConfig(), tracker_input=True)))
+    a, _ = click_track(90.0, 10.0, seed=1)
+    b, _ = click_track(150.0, 6.0, seed=2)
+    told, untold = enc.stream(), enc.stream()
+    for s in (told, untold):
+        s.push(a[: len(a) // HOP * HOP])
+    told.new_song()
+    r1, r2 = told.push(b[: len(b) // HOP * HOP]), untold.push(b[: len(b) // HOP * HOP])
+    assert not np.allclose(r1, r2)  # the told tracker starts a new beat path and tempo window
+    bpm = told._tracker.state.bpm
+    assert min(abs(bpm / 150 - 1), abs(bpm / 75 - 1)) < 0.04, bpm  # and reads the new song's tempo
+    assert enc.stream().new_song() is None and VQPAEEncoder(seed=0).stream().new_song() is None  # no-op without

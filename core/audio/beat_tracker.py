@@ -386,3 +386,27 @@ class BeatTracker:
         mean = float(self._env[-4 * FPS:].mean()) + 1e-6
         return float(np.clip((at / mean - 1.0) / 2.0, 0.0, 1.0))
 
+
+# ----------------------------------------------------------------- as music features
+N_CHANNELS = 3  # the tracker as channels of a music encoder's input (``VQPAEConfig.tracker_input``)
+
+
+def channels(state: BeatState) -> np.ndarray:
+    """(cos 2 pi phase, sin 2 pi phase, log2(bpm / 120)) of a tracker state."""
+    a = 2.0 * np.pi * state.phase
+    return np.array([np.cos(a), np.sin(a), np.log2(max(state.bpm, 1.0) / 120.0)])
+
+
+def track_channels(audio: np.ndarray) -> np.ndarray:
+    """(N_CHANNELS, T) tracker channels of frame t read at the audio head (lag 0) for a stream
+    from its start, T = ceil(len / HOP) (the last hop zero-padded): frame t hears samples
+    [t*HOP, (t+1)*HOP) last, as the music encoder's frame t does."""
+    a = np.asarray(audio, dtype=np.float64).ravel()
+    T = -(-len(a) // HOP)
+    x = np.zeros(T * HOP)
+    x[: len(a)] = a
+    tr = BeatTracker(lag=0)
+    out = np.empty((N_CHANNELS, T))
+    for t in range(T):
+        out[:, t] = channels(tr.step(x[t * HOP:(t + 1) * HOP]))
+    return out

@@ -81,6 +81,12 @@ class VQPAEConfig:
     # about a third of the frames); the anchor makes one channel the beat. 0 = autoencoder only;
     # windows without annotations (silence, imported clips without beats) are left out.
     beat_weight: float = 1.0
+    # The causal beat tracker (``core.audio.beat_tracker``, no weights) read at frame t -- cos and
+    # sin of its beat phase, log2 of its tempo over 120 bpm -- as three more input channels of
+    # the causal conv beside the log-mel. On recorded songs the VQ-PAE trained on mel alone does
+    # not find the beat (docs/experiments/recorded_music.md); the tracker hears it as well there
+    # as on synthesized music. False: the paper's mel-only input.
+    tracker_input: bool = False
     decoder_hidden: int = 64
     commitment: float = 0.25
     ema_decay: float = 0.95
@@ -93,6 +99,13 @@ class VQPAEConfig:
     @property
     def dim(self) -> int:
         return self.vq_dim + 4 * self.pae_channels + int(self.with_energy)
+
+    @property
+    def n_in(self) -> int:
+        """Input channels of the causal conv: the log-mel, then the tracker's (``tracker_input``)."""
+        from core.audio.beat_tracker import N_CHANNELS
+
+        return self.n_mels + N_CHANNELS * int(self.tracker_input)
 
     @property
     def conv_receptive_frames(self) -> int:
@@ -160,7 +173,7 @@ class CausalConvEncoder(nn.Module):
     def __init__(self, cfg: VQPAEConfig) -> None:
         super().__init__()
         self.cfg = cfg
-        self.inp = nn.Conv1d(cfg.n_mels, cfg.hidden, 1)
+        self.inp = nn.Conv1d(cfg.n_in, cfg.hidden, 1)
         self.convs = nn.ModuleList(
             nn.Conv1d(cfg.hidden, cfg.hidden, cfg.kernel, dilation=d) for d in cfg.dilations
         )
@@ -367,7 +380,8 @@ class VQPAE(nn.Module):
     # -- training -------------------------------------------------------------------------
     def loss(self, mel: torch.Tensor, ends: torch.Tensor, beat: tuple[torch.Tensor, ...] | None = None
              ) -> tuple[torch.Tensor, dict]:
-        """Autoencoder loss on mel crops (B, n_mels, L) at window end frames ends (B, S).
+        """Autoencoder loss on input crops (B, n_in, L) at window end frames ends (B, S): the
+        log-mel (the reconstruction target), then any tracker channels (``inputs``).
 
         Every end must be >= receptive_frames - 1 so no window sees the crop's zero padding
         (then a crop behaves exactly like the same stretch of a causal stream).
@@ -386,7 +400,7 @@ class VQPAE(nn.Module):
         offs = torch.arange(N, device=mel.device) - (N - 1)
         win_idx = e[:, None] + offs[None, :]  # (M, N)
         zwin = z[bidx[:, None], :, win_idx].transpose(1, 2)  # (M, K, N)
-        target = mel[bidx[:, None], :, win_idx].transpose(1, 2)  # (M, n_mels, N)
+        target = mel[:, : cfg.n_mels][bidx[:, None], :, win_idx].transpose(1, 2)  # (M, n_mels, N)
         amp, freq, off, phi = self.pae.params(zwin)
         recon = self.decoder(self.pae.curves(amp, freq, off, phi), fvq)
         rec = F.mse_loss(recon, target)
@@ -409,7 +423,7 @@ class VQPAE(nn.Module):
     # -- inference ------------------------------------------------------------------------
     @torch.no_grad()
     def encode_mel(self, mel: torch.Tensor, chunk: int = 4096) -> torch.Tensor:
-        """(n_mels, T) normalised log-mel of a stream from its start -> (T, dim) rows."""
+        """(n_in, T) inputs of a stream from its start (``inputs``) -> (T, dim) rows."""
         cfg = self.cfg
         f = self.encoder(mel[None])[0]  # (C, T)
         T = f.shape[-1]
@@ -418,7 +432,7 @@ class VQPAE(nn.Module):
         # Before the stream start the window holds zeros, exactly as the stream's ring does.
         zp = F.pad(z, (cfg.pae_window - 1, 0))
         out = []
-        energy = mel.mean(0).to(fvq.dtype)
+        energy = mel[: cfg.n_mels].mean(0).to(fvq.dtype)
         for t0 in range(0, T, chunk):  # chunks bound the (T, K, N) window tensor
             t1 = min(T, t0 + chunk)
             win = zp[:, t0 : t1 + cfg.pae_window - 1].unfold(-1, cfg.pae_window, 1).transpose(0, 1)
@@ -436,6 +450,17 @@ class VQPAE(nn.Module):
         p0 = next(self.parameters())
         x = torch.zeros(1, T * HOP, dtype=p0.dtype)
         x[0, : len(a)] = torch.from_numpy(a).to(p0.dtype)
-        dev = p0.device
-        mel = self.mel(x.to(dev))[0]
-        return self.encode_mel(mel).cpu().numpy().astype(np.float32)
+        return self.encode_mel(self.inputs(x[0])).cpu().numpy().astype(np.float32)
+
+    @torch.no_grad()
+    def inputs(self, audio: torch.Tensor) -> torch.Tensor:
+        """(S,) audio of a stream from its start, S a multiple of HOP -> (n_in, S // HOP): the
+        normalised log-mel, then (``tracker_input``) the beat tracker's channels of each frame."""
+        p0 = next(self.parameters())
+        mel = self.mel(audio[None].to(device=p0.device, dtype=p0.dtype))[0]
+        if not self.cfg.tracker_input:
+            return mel
+        from core.audio.beat_tracker import track_channels
+
+        tr = torch.from_numpy(track_channels(audio.detach().cpu().numpy()))
+        return torch.cat([mel, tr.to(device=mel.device, dtype=mel.dtype)], 0)

@@ -15,6 +15,7 @@ import numpy as np
 import torch
 from scipy.special import erf as _erf
 
+from core.audio.beat_tracker import BeatTracker, channels
 from core.audio.io import HOP
 from core.audio.vqpae import VQPAE, _freq_grid, _taper
 
@@ -64,6 +65,7 @@ class VQPAEStream:
         self._band_dft_sum = self._band_dft.sum(0)
         self._nyq_sign = (-1.0) ** np.arange(cfg.pae_window)  # DFT bin N/2 of the window
         self._row = np.empty(cfg.dim, dtype=np.float64)
+        self._tracker = BeatTracker(lag=0) if cfg.tracker_input else None
         self.reset()
 
     def reset(self) -> None:
@@ -73,6 +75,14 @@ class VQPAEStream:
         self._zwin = np.zeros((cfg.pae_channels, cfg.pae_window))
         self.frame = -1
         self._readout: dict[str, Any] = {"bpm": 0.0, "phase": 0.0, "energy": 0.0, "codes": []}
+        if self._tracker is not None:
+            self._tracker.reset()
+
+    def new_song(self) -> None:
+        """The next frame starts a new song (the engine's switch notice): the encoder's beat
+        tracker (``tracker_input``) forgets the old song's tempo, as the engine's does."""
+        if self._tracker is not None:
+            self._tracker.new_song()
 
     def step(self, new_samples: np.ndarray) -> np.ndarray:
         """Advance one frame with its HOP new samples; returns row t as float32 (dim,)."""
@@ -87,7 +97,10 @@ class VQPAEStream:
         spec = np.fft.rfft(a * self._win)
         power = spec.real ** 2 + spec.imag ** 2
         mel = (np.log10(self._fb @ power + 1e-5) + 2.0) / 2.0
-        h = self._w_in @ mel + self._b_in
+        if self._tracker is None:
+            h = self._w_in @ mel + self._b_in
+        else:
+            h = self._w_in @ np.concatenate([mel, channels(self._tracker.step(x))]) + self._b_in
         for cache, (w, b, d) in zip(self._caches, self._convs):
             cache[:-1] = cache[1:]
             cache[-1] = h

@@ -67,7 +67,8 @@ def _clip_beats(data_dir: Path, clip: dict, T: int) -> torch.Tensor:
 
 
 def _clip_mels(model: VQPAE, data_dir: Path, clips: list[dict], min_frames: int) -> list[tuple[torch.Tensor, torch.Tensor]]:
-    """(log-mel (n_mels, T), beat targets (3, T)) of every clip with at least ``min_frames``."""
+    """(inputs (n_in, T): the log-mel and any tracker channels, beat targets (3, T)) of every clip
+    with at least ``min_frames``."""
     mels = []
     for c in clips:
         path = Path(c["audio"])
@@ -76,8 +77,7 @@ def _clip_mels(model: VQPAE, data_dir: Path, clips: list[dict], min_frames: int)
         T = len(audio) // HOP
         if T < min_frames:
             continue
-        with torch.no_grad():
-            mels.append((model.mel(torch.from_numpy(audio[: T * HOP])[None])[0], _clip_beats(data_dir, c, T)))
+        mels.append((model.inputs(torch.from_numpy(audio[: T * HOP])), _clip_beats(data_dir, c, T)))
     return mels
 
 
@@ -106,9 +106,11 @@ def train_music(
     seed: int = 0,
     progress: bool = True,
     max_seconds: float | None = -1.0,
+    config: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Train a VQ-PAE on the corpus at ``data_dir``; writes ``music.safetensors``,
     ``music.json`` and ``music_metrics.json`` into ``out_dir``; returns the metrics.
+    ``config``: ``VQPAEConfig`` fields over the preset's (e.g. ``{"tracker_input": True}``).
 
     ``max_seconds`` caps the training wall time (-1: the preset's cap, None: no cap); when
     it stops a run early, ``steps_done < steps`` and ``stopped_early`` say so (the result
@@ -125,7 +127,7 @@ def train_music(
     data_dir, out_dir = Path(data_dir), Path(out_dir)
     torch.manual_seed(seed)
     gen = torch.Generator().manual_seed(seed)
-    cfg = replace(VQPAEConfig(), **p["model"])
+    cfg = replace(VQPAEConfig(), **{**p["model"], **(config or {})})
     model = VQPAE(cfg)
 
     clips = _read_index(data_dir)

@@ -12,11 +12,14 @@ the audio head, where c_t is computed): cos and sin of 2 pi times its beat phase
 (``BeatTracker.phase_at``, extrapolated past the last beat it has placed) and log2 of its running
 tempo over 120 bpm. The tempo readout of an encoder with tracker channels is that tempo.
 
-    PYTHONPATH=. python docs/experiments/tracker_channels_probe.py OUT.json [SYNTH_CORPUS] [RECORDED_CORPUS]
+    PYTHONPATH=. python docs/experiments/tracker_channels_probe.py OUT.json [SYNTH_CORPUS] [RECORDED_CORPUS] [NAME=DIR ...]
 
 (defaults data/synth and data/corpus, whose split recorded_test holds the held-out songs).
+``NAME=DIR`` adds a VQ-PAE checkpoint (one trained with ``tracker_input``, say); with
+``ONLY_EXTRA=1`` in the environment only those are probed.
 """
 import json
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -24,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from core.audio import HOP
-from core.audio.beat_tracker import BeatTracker
+from core.audio.beat_tracker import track_channels
 from core.audio.encoder import make_encoder
 from core.audio.probe import _split_rows, score_rows
 from core.eval.recorded import _excerpt_corpus, middle_excerpts, song_tempo
@@ -32,14 +35,7 @@ from core.eval.recorded import _excerpt_corpus, middle_excerpts, song_tempo
 
 def tracker_channels(audio: np.ndarray) -> np.ndarray:
     """(T, 3): cos, sin of the tracker's beat phase of frame t at the audio head, log2(bpm / 120)."""
-    tr = BeatTracker(lag=0)
-    T = len(audio) // HOP
-    out = np.zeros((T, 3))
-    for t in range(T):
-        st = tr.step(np.asarray(audio[t * HOP:(t + 1) * HOP], np.float64))
-        ph, _ = tr.phase_at(t)
-        out[t] = np.cos(2 * np.pi * ph), np.sin(2 * np.pi * ph), np.log2(st.bpm / 120.0)
-    return out
+    return track_channels(audio).T[: len(audio) // HOP]
 
 
 class WithTracker:
@@ -74,6 +70,12 @@ def main() -> None:
     vq = make_encoder("vqpae", DEFAULT_CHECKPOINT_DIR)
     encoders = {"VQ-PAE (shipped)": vq, "librosa baseline": make_encoder("librosa", None),
                 "tracker alone": WithTracker(None), "VQ-PAE + tracker": WithTracker(vq)}
+    for arg in sys.argv[4:]:  # NAME=DIR: a further VQ-PAE checkpoint (e.g. one with tracker_input)
+        name, ck = arg.split("=", 1)
+        encoders[name] = make_encoder("vqpae", ck)
+    only = [a.split("=", 1)[0] for a in sys.argv[4:]]
+    if only and os.environ.get("ONLY_EXTRA"):
+        encoders = {k: v for k, v in encoders.items() if k in only}
     res = {"command": "PYTHONPATH=. python docs/experiments/tracker_channels_probe.py " + " ".join(sys.argv[1:]),
            "songs": len(test_ex), "rows": {}}
     with tempfile.TemporaryDirectory() as tmp:
