@@ -21,10 +21,10 @@ sit one frame before librosa's offline ones (its frames end where librosa's are 
 synthesized and recorded training songs alike, so they are read ``offset`` (1) frame later.
 
 *The tempo* is librosa's estimate run on the past (the autocorrelation of the onset envelope
-over the last 8 s, times a log-normal prior around 120 bpm), scored on the comb of 1-3 beat
-periods rather than at one lag (``comb``): a pattern that repeats every 1.5 beats then no longer
-passes for the beat, and the autocorrelation is divided by the window's own, so a short window
-does not favour fast tempi.
+over the last 8 s, times a log-normal prior around 120 bpm). While a new song's window is
+still short it is scored on the comb of 1-3 beat periods rather than at one lag (``comb``): a
+pattern that repeats every 1.5 beats then no longer passes for the beat, and the
+autocorrelation is divided by the window's own, so a short window does not favour fast tempi.
 
 *A new song* (``new_song``, which the engine calls when the program switches source): the
 tempo is then read from the new song's audio only, with the window spanning what has been
@@ -100,8 +100,9 @@ class BeatTracker:
         # rescore: when a new song's tempo changes, its beat path is recomputed over what has
         # been heard of the song with the new period (the DP so far ran on the old song's)
         self.rescore = bool(rescore)
-        # comb > 0: the tempo is scored on the autocorrelation (divided by the window's own, so a
-        # short window does not favour fast tempi) at 1..comb beat periods, not at one
+        # comb > 0: while a new song's window is short, the tempo is scored on the autocorrelation
+        # (divided by the window's own, so a short window does not favour fast tempi) at
+        # 1..comb beat periods, not at one
         self.comb = max(0, int(comb))
         self.t = _tables()
         self._hann = np.hanning(HISTORY)
@@ -183,12 +184,11 @@ class BeatTracker:
         self._loud[-1] = loud
         if self.frame % 4 == 0:
             period = self._adopt(self._tempo_period())
-            heard = self.frame - self._song_start + 1
-            if (self.rescore and self._switched and heard < HISTORY
-                    and abs(period / self._period - 1.0) > 0.02):
-                self._period = period
-                self._rescore(heard - 1)
+            moved = abs(period / self._period - 1.0) > 0.02
             self._period = period
+            heard = self.frame - self._song_start + 1
+            if self.rescore and moved and self._switched and heard < HISTORY:
+                self._rescore(heard - 1)
         self._dp_step(o)
         self._state = self._read(loud)
         return self._state
@@ -262,29 +262,24 @@ class BeatTracker:
         return self._period
 
     def _dp_step(self, o: float) -> None:
+        P = self._period
+        n = HISTORY
+        lo, hi = int(round(2 * P)), max(1, int(round(P / 2)))
+        # candidates s = frame - d for d in [hi, lo], i.e. ring positions n-1-d (after the shift)
+        d = np.arange(hi, min(lo, n - 1) + 1)
         self._cum[:-1] = self._cum[1:]
         self._link[:-1] = self._link[1:]
-        self._dp_at(HISTORY - 1, self.frame, o)
-        if self._cum[-1] > 1e9:  # keep the running sum bounded over hours; argmax is unchanged
-            self._cum -= 1e9
-
-    def _dp_at(self, i: int, frame: int, o: float) -> None:
-        """The DP's recursion for ring position ``i`` (absolute ``frame``) at the running period."""
-        P = self._period
-        lo, hi = int(round(2 * P)), max(1, int(round(P / 2)))
-        # candidates s = frame - d for d in [hi, lo], i.e. ring positions i-d
-        d = np.arange(hi, min(lo, i) + 1)
-        if len(d) == 0:
-            self._cum[i], self._link[i] = o, -1
-            return
-        cand = self._cum[i - d] - self.tightness * np.log(d / P) ** 2
+        prev = self._cum[n - 1 - d]
+        cand = prev - self.tightness * np.log(d / P) ** 2
         k = int(np.argmax(cand))
         if cand[k] > 0.0:
-            self._cum[i] = o + cand[k]
-            self._link[i] = frame - int(d[k])
+            self._cum[-1] = o + cand[k]
+            self._link[-1] = self.frame - int(d[k])
         else:
-            self._cum[i] = o
-            self._link[i] = -1
+            self._cum[-1] = o
+            self._link[-1] = -1
+        if self._cum[-1] > 1e9:  # keep the running sum bounded over hours; argmax is unchanged
+            self._cum -= 1e9
 
     def _rescore(self, n_song: int) -> None:
         """Recompute the DP over the last ``n_song`` frames (the new song's, before this one)
