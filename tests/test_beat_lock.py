@@ -67,18 +67,25 @@ def test_the_tracker_is_causal_and_hears_silence_ahead():
     assert tb.silent(cut + 2, 4, -50.0) and not tb.silent(cut - 20, 4, -50.0)
 
 
-def _relock_frames(new_song: bool, a_bpm: float = 90.0, b_bpm: float = 140.0) -> tuple[int | None, list]:
-    """Frames after a switch from a click track at ``a_bpm`` to one at ``b_bpm`` until the tracker's
-    tempo stays within 4 % of B's (or half of it) and its reported beats lie on B's clicks."""
+def _switch(new_song: bool, a_bpm: float = 90.0, b_bpm: float = 140.0, **kw) -> tuple[list, int]:
+    """The tracker's states over 10 s of clicks at ``a_bpm`` then 10 s at ``b_bpm`` (told of the
+    switch with ``new_song``), and the switch's frame."""
     a, b = clicks(a_bpm, 10.0), clicks(b_bpm, 10.0, offset_s=0.23, seed=1)
     y = np.concatenate([a, b])
     switch = len(a) // HOP
-    tr = BeatTracker(lag=13)
+    tr = BeatTracker(lag=13, **kw)
     states = []
     for i in range(len(y) // HOP):
         if new_song and i == switch:
             tr.new_song()
         states.append(tr.step(y[i * HOP:(i + 1) * HOP]))
+    return states, switch
+
+
+def _relock_frames(new_song: bool, a_bpm: float = 90.0, b_bpm: float = 140.0) -> tuple[int | None, list]:
+    """Frames after a switch from a click track at ``a_bpm`` to one at ``b_bpm`` until the tracker's
+    tempo stays within 4 % of B's (or half of it) and its reported beats lie on B's clicks."""
+    states, switch = _switch(new_song, a_bpm, b_bpm)
     ok = [abs(s.bpm / b_bpm - 1) < 0.04 or abs(2 * s.bpm / b_bpm - 1) < 0.04 for s in states]
     for i in range(switch, len(ok)):
         if all(ok[i:]):
@@ -101,17 +108,8 @@ def test_told_of_a_new_song_the_tracker_hears_its_tempo_within_three_seconds():
 def _first_on_click_run(b_bpm: float = 140.0, **kw) -> int | None:
     """Frames after a switch from 90 bpm clicks to ``b_bpm`` clicks until the first of three
     reported beats in a row that each lie within 2 frames of a click of the new track."""
-    a, b = clicks(90.0, 10.0), clicks(b_bpm, 10.0, offset_s=0.23, seed=1)
-    y = np.concatenate([a, b])
-    switch = len(a) // HOP
-    tr = BeatTracker(lag=13, **kw)
-    beats = []
-    for i in range(len(y) // HOP):
-        if i == switch:
-            tr.new_song()
-        s = tr.step(y[i * HOP:(i + 1) * HOP])
-        if s.beat and s.frame >= switch:
-            beats.append(s.frame - switch)
+    states, switch = _switch(True, 90.0, b_bpm, **kw)
+    beats = [s.frame - switch for s in states if s.beat and s.frame >= switch]
     truth = (0.23 + np.arange(0, 10, 60.0 / b_bpm)) * FPS
     on = np.min(np.abs(np.array(beats)[:, None] - truth[None, :]), axis=1) <= 2
     return next((beats[i] for i in range(len(on) - 2) if on[i:i + 3].all()), None)

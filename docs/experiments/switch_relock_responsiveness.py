@@ -11,7 +11,7 @@ tempo once N consecutive estimates agree (``BeatTracker(settle=N)``). With ``FRE
 only "told" runs, beat lock's clock taking gain G for the first seconds of the new song
 (``BeatLockParams.fresh_gain``; ``none`` = the steady-state gain, as before the fresh mode).
 ``SEEDS=0,100`` (the default) picks the sampling seeds; ``TRACKER="min_new_s=1.5"`` passes
-keyword arguments to the engine's ``BeatTracker``, ``LOCK="m_band=0.1"`` fields of its
+keyword arguments to the engine's ``BeatTracker``, ``LOCK="fresh_s=5"`` fields of its
 ``BeatLockParams``; ``CORPUS`` (default data/synth, the
 synthesized corpus the report reads) the corpus whose split the trials take.
 """
@@ -33,14 +33,10 @@ told = Engine._new_song_starts
 settle = int(os.environ.get("SETTLE", "0"))
 seeds = [int(s) for s in os.environ.get("SEEDS", "0,100").split(",")]
 fresh = os.environ.get("FRESH_GAIN")
-if fresh:
-    import dataclasses
-
-    _orig = Engine._beat_lock_params
-    Engine._beat_lock_params = staticmethod(lambda c: dataclasses.replace(
-        _orig(c), fresh_gain=None if fresh == "none" else float(fresh)))
-# LOCK="m_band=0.1": BeatLockParams fields over the engine's
+# LOCK="fresh_s=5": BeatLockParams fields over the engine's (FRESH_GAIN is one of them)
 lock_kw = {k: float(v) for k, v in (kv.split("=") for kv in os.environ.get("LOCK", "").split(",") if kv)}
+if fresh:
+    lock_kw["fresh_gain"] = None if fresh == "none" else float(fresh)
 if lock_kw:
     import dataclasses
 
@@ -63,7 +59,7 @@ for split in splits:
             name = f"{name}, settle {settle}" if settle else name
             name = f"{name}, fresh gain {fresh}" if fresh else name
             name = f"{name}, tracker {os.environ['TRACKER']}" if tracker_kw else name
-            name = f"{name}, lock {os.environ['LOCK']}" if lock_kw else name
+            name = f"{name}, lock {os.environ['LOCK']}" if os.environ.get("LOCK") else name
             Engine._new_song_starts = fn
             r = responsiveness(bundle, corpus, ctl, n_trials=12, seed=seed, split=split)
             ra = r["realign_beats"]["per_trial"]
