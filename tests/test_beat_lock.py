@@ -228,6 +228,13 @@ def test_blend_rotations_stays_a_rotation():
     assert np.allclose(r @ np.swapaxes(r, 1, 2), np.eye(3), atol=1e-9) and np.allclose(np.linalg.det(r), 1.0)
 
 
+def _clock_error(bl: BeatLock, phase: float, period: float) -> float:
+    """How far (in beats of ``period``) the lock's hit clock is from the nearest tracker beat
+    one frame after ``phase`` (the clock has taken this frame's step)."""
+    since = (bl._h % 1.0) * bl._H
+    return abs(((since - (phase * period + 1.0)) / period + 0.5) % 1.0 - 0.5)
+
+
 def test_fresh_after_a_switch_the_beat_clock_takes_the_new_phase_at_once():
     """For the first seconds of a new song (``fresh``), a ``fresh_gain`` of 1 puts the lock's
     beat clock on the tracker's phase in one frame, and the hit rate m changes without the
@@ -236,14 +243,37 @@ def test_fresh_after_a_switch_the_beat_clock_takes_the_new_phase_at_once():
         bl = BeatLock(BeatLockParams(depth=0.9, fresh_gain=1.0))
         for i in range(60):  # 20-frame beats, phase 0 at frame 0
             bl.push(_pose(float(i)), i, ((i - 3) / 20.0) % 1.0, False, 20.0)
-        for i in range(60, 63):  # a new song: 10-frame beats, half a beat away from the old clock
-            bl.push(_pose(float(i)), i, ((i - 3 + 5) / 10.0) % 1.0, False, 10.0, i - 60 if fresh else None)
-        err = abs(((i - 3 + 5) / 10.0 + 0.1 - bl._theta + 0.5) % 1.0 - 0.5)
-        return err, bl._m
+        for i in range(60, 63):  # a new song: 8-frame beats, half a beat away from the old clock
+            bl.push(_pose(float(i)), i, ((i - 3 + 4) / 8.0) % 1.0, False, 8.0, i - 60 if fresh else None)
+        return _clock_error(bl, ((i - 3 + 4) / 8.0) % 1.0, 8.0), bl._m
 
     err_fresh, m_fresh = clock_after(True)
     err_slow, m_slow = clock_after(False)
     assert err_fresh < 0.02 < err_slow
-    assert m_fresh == 2 and m_slow == 1  # 10 frames = 0.33 s < min_hit_s: every other beat, at once
+    assert m_fresh == 2 and m_slow == 1  # 8 frames = 0.27 s < min_hit_s: every other beat, at once
     # and fresh_gain None (the default) is the steady-state lock whatever the engine says
     assert BeatLockParams().fresh_gain is None
+
+
+def test_an_octave_reading_of_the_tempo_leaves_the_hits_in_place():
+    """A tracker that reads a fast song at its beat and then at its half (170 <-> 85 bpm, the
+    first seconds after a switch) moves m with the period: the hit period and the hit clock
+    stay, in the steady state too, so the body keeps hitting the same beats. (The first half-
+    tempo reading may pick the other parity of beats than the hits had: the clock then moves
+    to it once; from then on the readings agree.)"""
+    bl = BeatLock(BeatLockParams(depth=0.9))
+    hits = []
+    for i in range(240):
+        if (i // 40) % 2 == 0:  # every 10 frames a beat, hit every other one
+            phase, period = ((i - 3) / 10.0) % 1.0, 10.0
+        else:  # the same song read at half tempo: the beats of even parity only
+            phase, period = ((i - 3) / 20.0) % 1.0, 20.0
+        bl.push(_pose(float(i)), i, phase, False, period)
+        if i >= 40:  # from the first reading at half tempo on (m = 2 was taken after a second)
+            assert abs(bl._H - 20.0) < 1e-9 and bl._m == (2 if period == 10.0 else 1)
+        if i >= 120:  # the PLL has closed that move by then (gain 0.15 per frame)
+            hits.append(bl._h)
+    # after the first half-tempo reading the clock advances one hit per 20 frames through every
+    # later octave flip, and sits on the tracker's beats
+    assert np.allclose(np.diff(hits), 1.0 / 20.0, atol=1e-4)
+    assert _clock_error(bl, phase, period) < 1e-3

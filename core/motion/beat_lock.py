@@ -100,7 +100,8 @@ class BeatLock:
     def reset(self) -> None:
         self._buf: deque[tuple[int, dict]] = deque(maxlen=self.params.delay + self.params.back + 2)
         self._s = 0.0  # position - shown frame, in frames
-        self._theta = 0.0  # the lock's own beat clock, in beats (a phase-locked loop on the tracker)
+        self._h = 0.0  # the lock's own clock, in hits (a phase-locked loop on the tracker)
+        self._H = 0.0  # its hit period, frames (0: none yet)
         self._m = 1  # hit every m-th beat
         self._m_want, self._m_for = 1, 0  # a new m must be wanted for a while before it is taken
         self._gain = 1.0  # 1 = dancing, 0 = held
@@ -123,20 +124,30 @@ class BeatLock:
         shown = int(index) - D
         if len(self._buf) <= D:
             return None
-        # The lock's beat clock follows the tracker's phase through a phase-locked loop, so a
-        # beat the tracker moves by a frame or two bends the clock instead of jumping it.
+        # The lock's clock counts hits (every m-th beat), not beats, and follows the tracker's
+        # beat phase through a phase-locked loop: a beat the tracker moves by a frame or two
+        # bends the clock instead of jumping it, and the clock is locked to the nearest of the
+        # tracker's beats. Counting hits keeps the hits in place when the tracker's tempo reads
+        # a fast song at its beat and then its half (170 <-> 85 bpm): m doubles as the period
+        # halves, the hit period stays and so does the clock.
         fresh = p.fresh_gain is not None and song_age is not None and 0 <= song_age < p.fresh_s * FPS
-        err = (phase - self._theta + 0.5) % 1.0 - 0.5
-        self._theta += 1.0 / max(period, 1.0) + (p.fresh_gain if fresh else p.lock_gain) * err
+        T = max(period, 1.0)
         # Hit every m-th beat: at fast tempi a dancer accents every other beat (half time). The
-        # tracker's period flickers, so m changes only after a second of wanting to.
-        want = max(1, int(np.ceil(p.min_hit_s * FPS / max(period, 1.0) - 1e-6)))
+        # tracker's period flickers, so m changes only after a second of wanting to, unless the
+        # new m keeps the hit period (an octave reading of the same tempo) or the song is new.
+        want = max(1, int(np.ceil(p.min_hit_s * FPS / T - 1e-6)))
         self._m_for = self._m_for + 1 if want == self._m_want else 0
         self._m_want = want
-        if want != self._m and (self._m_for >= FPS or fresh):
+        same_hit = self._H > 0 and abs(want * T - self._H) <= 0.1 * self._H
+        if want != self._m and (self._m_for >= FPS or fresh or same_hit):
             self._m = want
         m = self._m
-        hit_phase = (self._theta % m) / m
+        H = m * T
+        since = (self._h % 1.0) * H  # frames since the clock's last hit
+        err = (phase * T - since + 0.5 * T) % T - 0.5 * T  # frames to the nearest tracker beat
+        self._h += (1.0 + (p.fresh_gain if fresh else p.lock_gain) * err) / H
+        self._H = H
+        hit_phase = self._h % 1.0
         # The position swings by about depth * hit period / (2 pi) around its centre; the centre
         # sits low enough that the swing never needs a frame not generated yet (s <= D).
         swing = p.depth * m * period / (2.0 * np.pi)
