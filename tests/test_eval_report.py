@@ -48,7 +48,7 @@ def test_quick_report_writes_readme_results_and_figures(setup, capsys):
     assert summary["readme"].endswith("README.md")
     readme = (out / "README.md").read_text()
     for heading in ("## Music-to-dance on the test split", "## Ablations", "## Responsiveness", "## Long horizon",
-                    "## How this relates to the paper"):
+                    "## Timing targets", "## How this relates to the paper"):
         assert heading in readme
     for png in PNGS:
         data = (out / png).read_bytes()
@@ -68,6 +68,13 @@ def test_quick_report_writes_readme_results_and_figures(setup, capsys):
     assert ours["tick_ms_p50"] > 0 and ours["bas"] is not None and ours["n_clips"] == 2
     assert set(res["responsiveness"]) >= {"stop_s", "restart_s", "realign_beats", "speed_curves", "trials"}
     assert len(res["long_horizon"]["blocks"]) == 4
+    # the timing targets: the shipped stream beside the paper's, measured in this run
+    tg = res["targets"]
+    assert set(tg["rows"]) == {"shipped", "paper_stream"} and tg["seeds"] == [0]
+    for r in tg["rows"].values():
+        assert r["sessions"]["0"]["n_trials"] == 1 and set(r["met"]) == set(tg["targets"])
+    assert tg["rows"]["shipped"]["bas"] == pytest.approx(ours["bas"]) and tg["rows"]["paper_stream"]["bas"] == pytest.approx(paper["bas"])
+    assert "the paper's stream (baseline)" in readme.split("## Timing targets")[1]
     assert "NOT comparable" in res["comparison"] and res["comparison"] in readme
     # the stream's controls and model in the paper's names, from what was run
     c = res["controls"]
@@ -234,3 +241,19 @@ def test_report_recorded_section_on_imported_songs(setup, tmp_path, capsys):
     res2 = json.loads((out2 / "results.json").read_text())
     assert "no recorded clips" in res2["recorded"]["skipped"] or "recorded" in res2["recorded"]["skipped"]
     assert "Not measured:" in (out2 / "README.md").read_text()
+
+
+def test_timing_targets_are_judged_per_run_and_scaled_to_the_trials():
+    """A row meets a count target only if every sampling seed's run does (scaled to its trials);
+    the clip targets are thresholds; an unmeasured figure is None, not a pass."""
+    from core.eval.targets import targets_met
+
+    row = {"gain_share": 0.61, "hit_depth": 0.25, "stop_on_beat": 0.84,
+           "sessions": {"0": {"n_trials": 12, "stop_within_1s": 12, "restart_within_1s": 11, "realign_within_2": 10},
+                        "100": {"n_trials": 12, "stop_within_1s": 10, "restart_within_1s": 12, "realign_within_2": 9}}}
+    met = targets_met(row)
+    assert met == {"gain_share": True, "hit_depth": True, "stop_on_beat": False, "stop_within_1s": True,
+                   "restart_within_1s": True, "realign_within_2": False}
+    half = {"sessions": {"0": {"n_trials": 6, "stop_within_1s": 5, "restart_within_1s": 6, "realign_within_2": 5}}}
+    assert targets_met(half) == {"gain_share": None, "hit_depth": None, "stop_on_beat": None, "stop_within_1s": True,
+                                 "restart_within_1s": True, "realign_within_2": True}

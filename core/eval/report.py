@@ -1,8 +1,9 @@
 """``discoforcing eval report``: the evaluation report of a checkpoint on a corpus.
 
 Runs the streaming protocol and the ablations (``core.eval.ablations``), the responsiveness
-script (``core.eval.responsiveness``) and the long-horizon session (``core.eval.long_horizon``),
-then writes into ``out`` (tables, figures, the paragraph and the README each in a
+script (``core.eval.responsiveness``), the long-horizon session (``core.eval.long_horizon``),
+the recorded songs (``core.eval.recorded``) and the timing targets, the shipped stream beside
+the paper's (``core.eval.targets``), then writes into ``out`` (tables, figures, the paragraph and the README each in a
 ``report_*`` module of their own):
 
 - ``README.md``: metric tables in the paper's layout, the figures, the long-horizon blocks and a
@@ -44,11 +45,12 @@ from core.eval.report_paper import PAPER_AIST_ABLATION, PAPER_FINEDANCE, compari
 from core.eval.report_readme import write_readme
 from core.eval.responsiveness import Script, responsiveness
 
-SECTIONS = ("ablations", "responsiveness", "long_horizon", "recorded")
+SECTIONS = ("ablations", "responsiveness", "long_horizon", "recorded", "targets")
 # the settings each section is measured with (a refresh takes them anew; the rest stay the old run's)
 SECTION_SETTINGS = {"ablations": ("max_clips", "seconds_cap", "windows"), "responsiveness": ("n_trials", "script"),
                     "long_horizon": ("minutes", "block_minutes", "switch_s"),
-                    "recorded": ("recorded_corpus", "recorded_split", "excerpt_seconds", "recorded_max_songs")}
+                    "recorded": ("recorded_corpus", "recorded_split", "excerpt_seconds", "recorded_max_songs"),
+                    "targets": ("max_clips", "seconds_cap", "n_trials", "script", "target_seeds")}
 
 
 def checkpoint_digest(checkpoint_dir: str | Path) -> str:
@@ -78,11 +80,14 @@ class ReportSettings:
     recorded_split: str = "recorded_test"
     excerpt_seconds: float = 30.0
     recorded_max_songs: int | None = None
+    # the timing targets (shipped against the paper's stream): the sampling seeds of their sessions
+    target_seeds: tuple[int, ...] = (0, 100)
 
 
 def quick_settings() -> ReportSettings:
     return ReportSettings(max_clips=2, seconds_cap=1.5, n_trials=1, script=Script(1.5, 1.0, 1.0, 1.5),
-                          minutes=0.1, block_minutes=0.025, switch_s=3.0, excerpt_seconds=4.0, recorded_max_songs=2)
+                          minutes=0.1, block_minutes=0.025, switch_s=3.0, excerpt_seconds=4.0, recorded_max_songs=2,
+                          target_seeds=(0,))
 
 
 def default_command(checkpoint, data, out, quick, minutes, ablation_checkpoints, seed, refresh=None,
@@ -213,8 +218,9 @@ def _settings_from(d: dict) -> ReportSettings:
     d = {k: v for k, v in d.items() if k in known}
     if isinstance(d.get("script"), dict):
         d["script"] = Script(**d["script"])
-    if d.get("windows") is not None:
-        d["windows"] = tuple(d["windows"])
+    for k in ("windows", "target_seeds"):
+        if d.get(k) is not None:
+            d[k] = tuple(d[k])
     return ReportSettings(**d)
 
 
@@ -291,6 +297,17 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
     else:
         rec = prev.get("recorded")
 
+    if "targets" in todo:
+        from core.eval.targets import timing_targets
+
+        t = time.perf_counter()
+        tg = timing_targets(bundle, data, base, Path(tempfile.mkdtemp(prefix="discoforcing-targets-")),
+                            max_clips=st.max_clips, seconds_cap=st.seconds_cap, n_trials=st.n_trials, script=st.script,
+                            seeds=st.target_seeds, seed=seed, verbose=verbose)
+        times["targets"] = time.perf_counter() - t
+    else:
+        tg = prev.get("targets")
+
     import torch
 
     now = _dt.datetime.now().isoformat(timespec="seconds")
@@ -322,7 +339,7 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
             res["corpus"] = {**prev["corpus"], "n_test_used": min(len(test), st.max_clips or len(test)),
                              "n_reference": len(list(Path(abl["reference_dir"]).glob("*.npz")))}
     res.update({"settings": _jsonable(dataclasses.asdict(st)), "ablations": abl, "responsiveness": resp,
-                "long_horizon": lh, "recorded": rec, "figures": figs, "model": streamed_model(bundle, base.encoder, ck_dir)})
+                "long_horizon": lh, "recorded": rec, "targets": tg, "figures": figs, "model": streamed_model(bundle, base.encoder, ck_dir)})
     res["comparison"] = comparison_paragraph(abl["rows"], resp, lh, str(index.get("source", "?")), res["corpus"]["n_test_used"])
     times["total"] = time.perf_counter() - t_start
     if prev is None:

@@ -98,6 +98,54 @@ def recorded_lines(rec: dict | None) -> list[str]:
     return lines + [""]
 
 
+def targets_lines(tg: dict | None) -> list[str]:
+    """The timing targets: the shipped and the paper's stream on the synthesized test split,
+    against the targets of ``core.eval.targets`` (a mark where a row meets one)."""
+    if not tg:
+        return []
+    T, n12, g = tg["targets"], tg["targets_of_trials"], tg["corpus_dancers"]
+    seeds = ", ".join(str(s) for s in tg["seeds"])
+    gain_t = None if g.get("bas_gain") is None else T["gain_share"] * g["bas_gain"]
+
+    def mark(ok):
+        return " ✓" if ok else ""
+
+    def counts(row, key, chance=None):
+        runs = list(row["sessions"].values())
+        cells = [f"{r[key]}" + (f" ({r[chance]})" if chance else "") for r in runs]
+        return ", ".join(cells) + f" of {runs[0]['n_trials']}" + mark(row["met"][key]) if runs else "–"
+
+    head = ("| | beat gain (share of the dancers') | BAS / against another clip's beats | hit depth | stop-on-beat "
+            f"| stops within 1 s of a mute | dances again within 1 s | re-aligned within 2 beats (chance) |")
+    lines = [
+        "## Timing targets (synthesized test split)",
+        "",
+        f"The shipped stream and the paper's stream (its baseline: beat lock and hold off), measured in this run. Clip "
+        f"figures on the {tg['max_clips'] or 'all'} test clips of the tables above; the counts over {tg['n_trials']} "
+        f"scripted sessions (the responsiveness script) for each sampling seed ({seeds}). Beat gain: BAS minus the "
+        "same motion's BAS against another clip's beats. ✓: the target is met (for the counts, in every seed's run). "
+        "Two trainings of the recipe: "
+        "[`../experiments/training-seeds.md`](../experiments/training-seeds.md).",
+        "",
+        head,
+        "|---|---|---|---|---|---|---|---|",
+        f"| target | ≥ {fmt(gain_t, 3)} ({T['gain_share']:g} of the dancers') | | ≤ {T['hit_depth']:g} | ≥ {T['stop_on_beat']:g} "
+        f"| ≥ {T['stop_within_1s']} of {n12} | ≥ {T['restart_within_1s']} of {n12} | ≥ {T['realign_within_2']} of {n12} |",
+        f"| the corpus dancers | {fmt(g.get('bas_gain'), 3)} | {fmt(g.get('bas'), 3)} / {fmt(g.get('bas_chance'), 3)} "
+        f"| {fmt(g.get('hit_depth'), 2)} | {fmt(g.get('stop_on_beat'), 2)} | | | |",
+    ]
+    for key, name in (("shipped", "**shipped stream**"), ("paper_stream", "the paper's stream (baseline)")):
+        r = tg["rows"].get(key)
+        if not r:
+            continue
+        lines.append(
+            f"| {name} | {fmt(r['bas_gain'], 3)} ({fmt(r['gain_share'], 2)}){mark(r['met']['gain_share'])} "
+            f"| {fmt(r['bas'], 3)} / {fmt(r['bas_chance'], 3)} | {fmt(r['hit_depth'], 2)}{mark(r['met']['hit_depth'])} "
+            f"| {fmt(r['stop_on_beat'], 2)}{mark(r['met']['stop_on_beat'])} | {counts(r, 'stop_within_1s')} "
+            f"| {counts(r, 'restart_within_1s')} | {counts(r, 'realign_within_2', 'realign_within_2_antiphase')} |")
+    return lines + [""]
+
+
 def write_readme(res: dict, out: Path) -> Path:
     rows = res["ablations"]["rows"]
     main_rows = [r for r in rows if r["group"] in ("Reference", "Ours", "Baseline", "Checkpoint")]
@@ -202,6 +250,7 @@ def write_readme(res: dict, out: Path) -> Path:
             "![long horizon](long_horizon.png)",
             "",
         ]
+    lines += targets_lines(res.get("targets"))
     lines += recorded_lines(res.get("recorded"))
     lines += ["## How this relates to the paper", "", res["comparison"], ""]
     warn = sorted({w for r in rows for w in r.get("warnings", [])})

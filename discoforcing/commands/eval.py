@@ -94,7 +94,7 @@ def register(subparsers) -> None:
                    help="[report] the corpus holding the held-out recorded songs (data import-music) and their split "
                         "(default: --data and recorded_test)")
     g.add_argument("--refresh", action="append", default=None, metavar="SECTION",
-                   choices=("ablations", "responsiveness", "long_horizon", "recorded"),
+                   choices=("ablations", "responsiveness", "long_horizon", "recorded", "targets"),
                    help="[report] re-run only this section of the report already in --out, keep the others from its "
                         "results.json (repeatable; the checkpoint's files must be unchanged)")
     g.add_argument("--seconds", type=float, default=40.0, help="[energy] seconds of each clip to stream (default 40)")
