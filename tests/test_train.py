@@ -187,6 +187,31 @@ def test_event_crops_end_just_after_the_music_stops_or_restarts():
     assert ((newest < 120) | (newest >= 130)).any()
 
 
+def test_crop_shares_draw_each_source_its_share():
+    """With a recorded share, the recorded clips draw that share of the crops however long they
+    are; without one, clips draw in proportion to their length. A share for a source that no
+    clip has, or shares over 1, are clear errors."""
+    import numpy as np
+    import pytest
+    import torch
+
+    from core.data.dataset import LatentCrops
+
+    N = 8
+    z = [np.full((T, 1), i, np.float32) for i, T in enumerate((40, 40, 400))]  # the latent names its clip
+    c = [np.zeros((len(x), 2), np.float32) for x in z]
+    groups = ["synth", "synth", "recorded"]
+    draw = lambda crops: crops.sample(4000, torch.Generator().manual_seed(0))[0][:, 0, 0].numpy()  # noqa: E731
+    by_length = draw(LatentCrops(z, c, N))
+    assert abs((by_length == 2).mean() - 393 / (393 + 2 * 33)) < 0.03
+    half = draw(LatentCrops(z, c, N, groups=groups, shares={"recorded": 0.5}))
+    assert abs((half == 2).mean() - 0.5) < 0.03 and abs((half == 0).mean() - 0.25) < 0.03
+    with pytest.raises(ValueError, match="no training clip has that source"):
+        LatentCrops(z, c, N, groups=["synth"] * 3, shares={"recorded": 0.5})
+    with pytest.raises(ValueError, match="sum to at most 1"):
+        LatentCrops(z, c, N, groups=groups, shares={"recorded": 0.7, "synth": 0.6})
+
+
 def _tiny_df(corpus, out):
     from core.train.train import train_df, train_vae
 

@@ -34,6 +34,7 @@ class Clip:
     audio: Path | None  # absolute path or None
     style: str = ""
     silence: np.ndarray | None = None  # (K, 2) [start, end) frames of silent music, if annotated
+    source: str = "synth"  # the index's ``source``: "recorded" for imported songs (data import-music)
 
     def transitions(self) -> np.ndarray:
         """Frames where the music stops or starts again (silence starts and ends)."""
@@ -56,15 +57,42 @@ def load_corpus(data_dir: str | Path, splits: Sequence[str] | None = ("train",))
     for c in corpus_clips(data_dir, None if splits is None else list(splits), require_audio=False):
         m = load_motion(c.motion)
         clips.append(Clip(c.id, c.split, np.asarray(m.features, np.float32), c.audio, c.style,
-                          None if m.silence is None else np.asarray(m.silence, dtype=np.int64).reshape(-1, 2)))
+                          None if m.silence is None else np.asarray(m.silence, dtype=np.int64).reshape(-1, 2),
+                          str(c.entry.get("source") or "synth")))
     return clips
 
 
-class _Crops:
-    """Random fixed-length crops from a list of per-clip (T_i, ...) arrays sharing T per clip."""
+def share_weights(groups: Sequence[str], n: torch.Tensor, shares: dict[str, float]) -> torch.Tensor:
+    """Per-clip sampling weights from crop positions ``n``, rescaled so that the clips of each
+    group named in ``shares`` draw that share of the crops (the other groups split the rest in
+    proportion to their positions). A share for a group with no clip is an error."""
+    groups = list(groups)
+    w = n.to(torch.float64) / n.sum()
+    named = {g: float(v) for g, v in shares.items()}
+    if any(not 0.0 <= v <= 1.0 for v in named.values()) or sum(named.values()) > 1.0 + 1e-9:
+        raise ValueError(f"crop shares must lie in [0, 1] and sum to at most 1, got {named}")
+    missing = [g for g in named if g not in groups]
+    if missing:
+        raise ValueError(f"crop share for {missing}: no training clip has that source (sources: {sorted(set(groups))})")
+    out = torch.zeros_like(w)
+    rest = [i for i, g in enumerate(groups) if g not in named]
+    for g, v in named.items():
+        idx = [i for i, gg in enumerate(groups) if gg == g]
+        out[idx] = w[idx] / w[idx].sum() * v
+    if rest:
+        out[rest] = w[rest] / w[rest].sum() * max(0.0, 1.0 - sum(named.values()))
+    return out / out.sum()
 
-    def __init__(self, arrays: list[list[np.ndarray]], length: int, what: str):
-        keep = [a for a in arrays if a[0].shape[0] >= length]
+
+class _Crops:
+    """Random fixed-length crops from a list of per-clip (T_i, ...) arrays sharing T per clip.
+    Clips are drawn in proportion to their crop positions, or, with ``groups`` (one name per
+    clip) and ``shares``, so that each named group draws its share (``share_weights``)."""
+
+    def __init__(self, arrays: list[list[np.ndarray]], length: int, what: str,
+                 groups: Sequence[str] | None = None, shares: dict[str, float] | None = None):
+        ok = [a[0].shape[0] >= length for a in arrays]
+        keep = [a for a, k in zip(arrays, ok) if k]
         if not keep:
             longest = max((a[0].shape[0] for a in arrays), default=0)
             raise ValueError(f"no clip is long enough for crops of {length} frames ({what}; longest has {longest})")
@@ -72,6 +100,10 @@ class _Crops:
         self.arrays = [[torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32)) for x in a] for a in keep]
         n = torch.tensor([a[0].shape[0] - length + 1 for a in keep], dtype=torch.float64)
         self.weights = n / n.sum()
+        if shares:
+            if groups is None or len(groups) != len(arrays):
+                raise ValueError("crop shares need one group name per clip")
+            self.weights = share_weights([g for g, k in zip(groups, ok) if k], n, shares)
         self.n_positions = n.long()
 
     def sample(self, batch: int, generator: torch.Generator | None = None) -> list[torch.Tensor]:
@@ -105,7 +137,8 @@ class LatentCrops(_Crops):
     enough that the model keeps dancing into silence."""
 
     def __init__(self, latents: list[np.ndarray], music: list[np.ndarray], length: int,
-                 events: list[np.ndarray] | None = None, p_event: float = 0.0, event_span: int = 45):
+                 events: list[np.ndarray] | None = None, p_event: float = 0.0, event_span: int = 45,
+                 groups: Sequence[str] | None = None, shares: dict[str, float] | None = None):
         pairs, evs = [], []
         for i, (z, c) in enumerate(zip(latents, music)):
             T = min(len(z), len(c))
@@ -113,7 +146,7 @@ class LatentCrops(_Crops):
             if T >= length:  # the clips _Crops keeps
                 e = np.zeros(0, np.int64) if events is None else np.asarray(events[i], np.int64)
                 evs.append(e[(e >= 0) & (e < T)])
-        super().__init__(pairs, length, "latents")
+        super().__init__(pairs, length, "latents", groups, shares)
         self.p_event, self.event_span = float(p_event), int(event_span)
         self.events = [(ci, int(e)) for ci, es in enumerate(evs) for e in es]
 

@@ -57,7 +57,7 @@ class RolloutPool:
 
     def __init__(self, latents, music, max_tokens: int, window: int, cfg: RolloutConfig = RolloutConfig(),
                  sampler: SamplerParams | None = None, events=None, p_event: float = 0.0,
-                 schedule: ScheduleConfig = ScheduleConfig()) -> None:
+                 schedule: ScheduleConfig = ScheduleConfig(), groups=None, shares=None) -> None:
         if not 1 <= window < max_tokens:
             raise ValueError(f"window must be in [1, {max_tokens - 1}], got {window}")
         self.N, self.W, self.H = int(max_tokens), int(window), int(max_tokens) - int(window)
@@ -65,7 +65,7 @@ class RolloutPool:
         self.params = sampler or SamplerParams(window=self.W)
         # crop = H real tokens before the stream starts + the stream + one window after it
         self.length = self.H + cfg.forced + cfg.free + self.W
-        self.crops = LatentCrops(latents, music, self.length, events, p_event)
+        self.crops = LatentCrops(latents, music, self.length, events, p_event, groups=groups, shares=shares)
         self.rows_z: torch.Tensor | None = None
         self.rows_c: torch.Tensor | None = None
         self.next = 0

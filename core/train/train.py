@@ -195,6 +195,13 @@ def make_music_encoder(kind: str, music_dir: Path):
     return make_encoder(kind, music_dir)
 
 
+def _shares(clips, recorded_share: float | None) -> dict[str, Any]:
+    """LatentCrops' keyword arguments for a share of crops from recorded songs (none: by length)."""
+    if recorded_share is None:
+        return {}
+    return {"groups": [c.source for c in clips], "shares": {"recorded": float(recorded_share)}}
+
+
 def _latent_data(data_dir: Path, out_dir: Path, vae_dir: Path, music_dir: Path, encoder: str, music_encoder, d):
     """(vae, train/val latents normalized, train/val music feats)."""
     train, val = _splits(data_dir)
@@ -237,8 +244,12 @@ def _music_stats(mus: list[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
 def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=None, preset: str = "default",
              steps: int | None = None, device: str = "auto", seed: int = 0, prediction: str | None = None,
              schedule: str = "hybrid", resume: bool = True, callback=None, music_encoder=None,
-             threads: int | None = 2, budget_scale: float | None = 1.0) -> dict[str, Any]:
+             threads: int | None = 2, budget_scale: float | None = 1.0,
+             recorded_share: float | None = None) -> dict[str, Any]:
     """Train the latent diffusion-forcing denoiser on ``encoder`` music features -> df_<encoder>.*
+
+    ``recorded_share``: the share of training crops drawn from recorded songs (clips whose
+    source is "recorded"); None draws every clip in proportion to its length.
 
     ``vae_dir`` (default ``out_dir``) holds vae.*, feature_norm, latent_norm; ``music_dir``
     (default ``out_dir``) the music encoder checkpoint. ``music_encoder`` (an object with
@@ -263,7 +274,7 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
     model = Denoiser(cfg)
     model.music_mean.copy_(_music_stats(mus_tr)[0])
     model.music_std.copy_(_music_stats(mus_tr)[1])
-    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, events, tc.p_event_crop)
+    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, events, tc.p_event_crop, **_shares(train_clips, recorded_share))
     vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens) if lat_va is not None else crops
     N = cfg.max_tokens
 
@@ -280,10 +291,11 @@ def train_df(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
     name = f"df_{encoder}"
     ema, report = run(name, model, batch_loss, val_fn, tc, out_dir, dev, d, seed, resume, callback,
                       meta={"preset": preset, "encoder": encoder, "prediction": cfg.prediction, "schedule": schedule,
-                            "clips": n_clips})
+                            "clips": n_clips, **({"recorded_share": recorded_share} if recorded_share is not None else {})})
     if d.main:
         save_module(out_dir / name, ema.cpu(), "denoiser",
-                    extra={"preset": preset, "schedule": dataclasses.asdict(sched), "train_schedule": schedule})
+                    extra={"preset": preset, "schedule": dataclasses.asdict(sched), "train_schedule": schedule,
+                           **({"recorded_share": recorded_share} if recorded_share is not None else {})})
     barrier(d)
     return report
 
@@ -297,7 +309,8 @@ def rollout_done(out_dir, encoder: str = "vqpae") -> bool:
 
 def train_rollout(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=None, preset: str = "default",
                   steps: int | None = None, device: str = "auto", seed: int = 0, resume: bool = True, callback=None,
-                  music_encoder=None, threads: int | None = 2, budget_scale: float | None = 1.0) -> dict[str, Any]:
+                  music_encoder=None, threads: int | None = 2, budget_scale: float | None = 1.0,
+                  recorded_share: float | None = None) -> dict[str, Any]:
     """Fine-tune ``<out>/df_<encoder>`` on own-history rollouts (core.train.rollout) and write
     it back in place, its JSON extended with ``"rollout"`` (the settings). The weights it
     started from are kept as ``train_df_<encoder>_rollout/base.*``; running it again on a
@@ -337,10 +350,11 @@ def train_rollout(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music
     if not 0 < rc.rows < tc.batch:
         raise ValueError(f"rollout rows must be in [1, batch - 1] = [1, {tc.batch - 1}], got {rc.rows}")
     events = [c.transitions() for c in train_clips]
-    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, events, tc.p_event_crop)
+    share = _shares(train_clips, recorded_share)
+    crops = LatentCrops(lat_tr, mus_tr, cfg.max_tokens, events, tc.p_event_crop, **share)
     vcrops = LatentCrops(lat_va, mus_va, cfg.max_tokens) if lat_va is not None else crops
     pool = RolloutPool(lat_tr, mus_tr, cfg.max_tokens, cfg.window, rc, events=events, p_event=tc.p_event_crop,
-                       schedule=sched)
+                       schedule=sched, **share)
     N, n_corpus = cfg.max_tokens, tc.batch - rc.rows
     model.train()
 
@@ -355,10 +369,12 @@ def train_rollout(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music
 
     val_fn = _df_val_fn(vcrops, sched, N, tc, dev)
     ema, report = run(f"{name}_rollout", model, batch_loss, val_fn, tc, state_dir.parent, dev, d, seed, resume, callback,
-                      meta={"preset": preset, "encoder": encoder, "clips": len(train_clips), "rollout": dataclasses.asdict(rc)})
+                      meta={"preset": preset, "encoder": encoder, "clips": len(train_clips), "rollout": dataclasses.asdict(rc),
+                            **({"recorded_share": recorded_share} if recorded_share is not None else {})})
     if d.main:
         extra = {k: v for k, v in meta.items() if k not in ("kind", "version", "config")}
-        save_module(stem, ema.cpu(), "denoiser", extra={**extra, "rollout": dataclasses.asdict(rc)})
+        rs = {"rollout_recorded_share": recorded_share} if recorded_share is not None else {}
+        save_module(stem, ema.cpu(), "denoiser", extra={**extra, "rollout": dataclasses.asdict(rc), **rs})
     barrier(d)
     return report
 

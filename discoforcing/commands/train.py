@@ -32,6 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--budget-scale", type=float, default=1.0,
                    help="scale the default preset's wall-clock budgets (0 = no budget: run every step)")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads per process (default 2)")
+    p.add_argument("--recorded-share", type=float, default=None, metavar="S",
+                   help="[df, rollout] share of training crops drawn from recorded songs (default: every clip in "
+                        "proportion to its length)")
     p.add_argument("--fresh", action="store_true", help="ignore saved training state and start over")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=handler)
@@ -54,10 +57,11 @@ def handler(args: argparse.Namespace) -> int:
         rep = T.train_music(args.data, args.out, steps=args.steps, **common)
     elif args.what == "df":
         rep = T.train_df(args.data, args.out, args.encoder, vae_dir=args.vae, music_dir=args.music, steps=args.steps,
-                         prediction=args.prediction, schedule=args.schedule, resume=resume, **common, **budget)
+                         prediction=args.prediction, schedule=args.schedule, resume=resume,
+                         recorded_share=args.recorded_share, **common, **budget)
     elif args.what == "rollout":
         rep = T.train_rollout(args.data, args.out, args.encoder, vae_dir=args.vae, music_dir=args.music, steps=args.steps,
-                              resume=resume, **common, **budget)
+                              resume=resume, recorded_share=args.recorded_share, **common, **budget)
     elif args.what == "ar":
         rep = T.train_ar(args.data, args.out, args.encoder, vae_dir=args.vae, music_dir=args.music, steps=args.steps,
                          resume=resume, **common, **budget)
