@@ -150,12 +150,12 @@ class BeatLock:
         hit_phase = self._h % 1.0
         # The position swings by about depth * hit period / (2 pi) around its centre; the centre
         # sits low enough that the swing never needs a frame not generated yet (s <= D).
-        swing = p.depth * m * period / (2.0 * np.pi)
+        swing = p.depth * H / (2.0 * np.pi)
         centre = min(0.0, D - 1.05 * swing)
         # This push sets the step from the previous shown frame into this one. The slowest step
         # should be the one that leaves the beat's frame (speed is read forward, frame t to
         # t + 1, by the beat-alignment metrics), so the rate reads the phase a frame back.
-        back = 1.0 / (m * max(period, 1.0))
+        back = 1.0 / H
         r = 1.0 - p.depth * np.cos(2.0 * np.pi * (hit_phase - back)) - p.pull * (self._s - centre)
         self._s = float(np.clip(self._s + (r - 1.0), -p.back, D))
         out = self._at(shown + self._s)
