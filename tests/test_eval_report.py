@@ -116,6 +116,10 @@ def test_refresh_reruns_one_section_and_keeps_the_others(setup, tmp_path, capsys
     readme = (out / "README.md").read_text()
     assert "Responsiveness re-measured" in readme and ref["command"] in readme and before["command"] in readme
     assert "over 2 scripted trials" in after["comparison"] or "2 scripted trials" in readme
+    # the timing targets alone make their clips and sessions afresh; the full run took the ablation
+    # rows' clips and the responsiveness section's sessions: the same figures either way
+    assert main(base + ["--refresh", "targets", "--json"]) == 0, capsys.readouterr().err
+    assert json.loads((out / "results.json").read_text())["targets"] == before["targets"]
 
     other = shutil.copytree(ckpt, tmp_path / "ckpt2")
     assert main(["eval", "report", "--checkpoint", str(other), "--data", str(corpus), "--out", str(out), "--quick",

@@ -301,9 +301,20 @@ def _run_report(checkpoint, data, out, quick, minutes, ablation_checkpoints, see
         from core.eval.targets import timing_targets
 
         t = time.perf_counter()
+        # the clips and the shipped stream's sessions this run already made at these settings
+        made: dict[str, Any] = {}
+        if "ablations" in todo:
+            by = {(r["group"], r["setting"]): r["dir"] for r in abl["rows"]}
+            made = {"clips": {"gt": by.get(("Reference", "Ground truth (test split)")),
+                              "shipped": by.get(("Ours", "DiscoForcing")),
+                              "paper_stream": by.get(("Beat lock", "off (the paper's stream)"))},
+                    "ref_dir": abl["reference_dir"]}
+            made["clips"] = {k: v for k, v in made["clips"].items() if v}
+        if "responsiveness" in todo:
+            made["sessions"] = {("shipped", seed): resp}
         tg = timing_targets(bundle, data, base, Path(tempfile.mkdtemp(prefix="discoforcing-targets-")),
                             max_clips=st.max_clips, seconds_cap=st.seconds_cap, n_trials=st.n_trials, script=st.script,
-                            seeds=st.target_seeds, seed=seed, verbose=verbose)
+                            seeds=st.target_seeds, seed=seed, verbose=verbose, **made)
         times["targets"] = time.perf_counter() - t
     else:
         tg = prev.get("targets")

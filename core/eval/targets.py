@@ -46,30 +46,41 @@ def session_counts(resp: dict[str, Any]) -> dict[str, Any]:
 def timing_targets(bundle, corpus_dir: str | Path, controls: Controls, work_dir: str | Path, *,
                    max_clips: int | None = None, seconds_cap: float | None = None, n_trials: int = 12,
                    script: Script = Script(), seeds: Sequence[int] = (0, 100), seed: int = 0,
+                   clips: dict[str, str | Path] | None = None, ref_dir: str | Path | None = None,
+                   sessions: dict[tuple[str, int], dict[str, Any]] | None = None,
                    verbose: bool = False) -> dict[str, Any]:
     """The shipped stream (``controls``) and the paper's stream (beat lock and hold off) on the
     test split of ``corpus_dir``: clip metrics on ``max_clips`` clips of at most ``seconds_cap`` s
     (seed ``seed + i``, as the report's tables), and the scripted sessions' counts for each of
-    ``seeds``. Returns ``{"rows": {stream: {...}}, "corpus_dancers": {...}, "targets": ...}``."""
+    ``seeds``. Returns ``{"rows": {stream: {...}}, "corpus_dancers": {...}, "targets": ...}``.
+
+    What the report already made in this run at the same settings is not made again: ``clips``
+    (folders of the "gt", "shipped" and "paper_stream" clips; the ablation rows'), ``ref_dir``
+    (the FID reference) and ``sessions`` (``responsiveness`` results by (stream, seed))."""
     work = Path(work_dir)
+    clips, sessions = dict(clips or {}), dict(sessions or {})
     protocol = protocol_for(corpus_dir)
-    ref_dir, _ = link_reference(corpus_dir, "train", work / "reference")
-    gt_dir = work / "gt_test"
-    write_gt_clips(corpus_dir, "test", gt_dir, max_clips=max_clips, seconds_cap=seconds_cap)
-    gt = evaluate_dirs(gt_dir, ref_dir, protocol=protocol)
+    if ref_dir is None:
+        ref_dir, _ = link_reference(corpus_dir, "train", work / "reference")
+    if "gt" not in clips:
+        clips["gt"] = work / "gt_test"
+        write_gt_clips(corpus_dir, "test", clips["gt"], max_clips=max_clips, seconds_cap=seconds_cap)
+    gt = evaluate_dirs(clips["gt"], ref_dir, protocol=protocol)
     dancers = {k: gt.get(k) for k in ("bas", "bas_chance", "bas_gain", "hit_depth", "stop_on_beat")}
     rows: dict[str, Any] = {}
     for name, ctl in (("shipped", controls), ("paper_stream", dataclasses.replace(controls, **PAPER_STREAM))):
-        d = work / f"timing_{name}"
-        generate_split(corpus_dir, "test", d, bundle, ctl, max_clips=max_clips, seconds_cap=seconds_cap, seed=seed)
+        d = clips.get(name)
+        if d is None:
+            d = work / f"timing_{name}"
+            generate_split(corpus_dir, "test", d, bundle, ctl, max_clips=max_clips, seconds_cap=seconds_cap, seed=seed)
         m = evaluate_dirs(d, ref_dir, protocol=protocol)
         row = {k: m.get(k) for k in ("bas", "bas_chance", "bas_gain", "hit_depth", "stop_on_beat")}
         gain_gt = dancers.get("bas_gain")
         row["gain_share"] = None if row["bas_gain"] is None or not gain_gt else row["bas_gain"] / gain_gt
         row["sessions"] = {}
         for s in seeds:
-            r = responsiveness(bundle, corpus_dir, ctl, n_trials=n_trials, seed=s, script=script, split="test",
-                               verbose=verbose)
+            r = sessions.get((name, s)) or responsiveness(bundle, corpus_dir, ctl, n_trials=n_trials, seed=s,
+                                                          script=script, split="test", verbose=verbose)
             row["sessions"][str(s)] = session_counts(r)
         row["met"] = targets_met(row)
         rows[name] = row
@@ -85,7 +96,7 @@ def targets_met(row: dict[str, Any]) -> dict[str, bool | None]:
     out: dict[str, bool | None] = {"gain_share": ge(row.get("gain_share"), TARGETS["gain_share"]),
                                    "hit_depth": None if row.get("hit_depth") is None else bool(row["hit_depth"] <= TARGETS["hit_depth"]),
                                    "stop_on_beat": ge(row.get("stop_on_beat"), TARGETS["stop_on_beat"])}
+    runs = list(row.get("sessions", {}).values())
     for key in ("stop_within_1s", "restart_within_1s", "realign_within_2"):
-        runs = list(row.get("sessions", {}).values())
         out[key] = None if not runs else all(r[key] >= TARGETS[key] * r["n_trials"] / TARGETS_OF_TRIALS for r in runs)
     return out
