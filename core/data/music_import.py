@@ -57,6 +57,16 @@ def _clip_quality(joints: np.ndarray, beats: np.ndarray, silence: np.ndarray, co
             "speed_p999_ms": fm["speed_p999"]}
 
 
+def _compile_analysis() -> None:
+    """Compile librosa's numba kernels (``cache=True``) in this process before the pool forks.
+    Workers that compile them at once race on writing numba's on-disk cache; a cache half written
+    that way made every later ``beat_track`` on the machine crash (segmentation fault) until it
+    was deleted. Forked after this, the workers inherit the compiled kernels and write nothing."""
+    t = np.arange(8 * SR) / SR
+    clicks = np.sin(2 * np.pi * 880 * t) * (np.mod(t, 0.5) < 0.02)
+    annotate(clicks.astype(np.float32))
+
+
 def _import_one(job: dict[str, Any]) -> dict[str, Any]:
     import torch
 
@@ -173,6 +183,7 @@ def import_music(src: Sequence[str | Path] | str | Path, out_dir: str | Path, te
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
+        _compile_analysis()
         with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("fork")) as ex:
             results = list(ex.map(_import_one, jobs_l, chunksize=1))
     else:
