@@ -87,6 +87,12 @@ class VQPAEConfig:
     # not find the beat (docs/experiments/recorded_music.md); the tracker hears it as well there
     # as on synthesized music. False: the paper's mel-only input.
     tracker_input: bool = False
+    # Periodic channel 0's F is the tracker's tempo (its input channel at frame t) instead of the
+    # FFT estimate over the window; its phase stays learned. Over a 4.3-s window the FFT's bins
+    # are 14 bpm apart, and the sub-bin estimate on a learned channel missed recorded songs'
+    # tempo by 4-6 % where the tracker it reads was right (docs/experiments/recorded_music.md).
+    # Needs ``tracker_input``.
+    tracker_tempo: bool = False
     decoder_hidden: int = 64
     commitment: float = 0.25
     ema_decay: float = 0.95
@@ -131,6 +137,11 @@ class VQPAEConfig:
         if "dilations" in d:
             d["dilations"] = tuple(int(x) for x in d["dilations"])
         return cls(**d)
+
+
+def tracker_tempo_hz(log2_tempo):
+    """The tracker's tempo channel, log2(bpm / 120), in Hz (torch or numpy alike)."""
+    return 2.0 * 2.0 ** log2_tempo
 
 
 # ---------------------------------------------------------------------------------------
@@ -308,14 +319,17 @@ class PeriodicHead(nn.Module):
         s = (torch.arange(N, dtype=torch.float32) - (N - 1)) / FPS  # seconds, 0 at the window end
         self.register_buffer("s", s, persistent=False)
 
-    def params(self, win: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        """(M, K, N) windows -> A, F (Hz), B, phi (cycles), each (M, K)."""
+    def params(self, win: torch.Tensor, tempo_hz: torch.Tensor | None = None) -> tuple[torch.Tensor, ...]:
+        """(M, K, N) windows -> A, F (Hz), B, phi (cycles), each (M, K). ``tempo_hz`` (M,):
+        channel 0's F (``tracker_tempo``) in place of its FFT estimate."""
         N = win.shape[-1]
         spec = torch.fft.rfft(win, dim=-1)
         power = (spec.real.square() + spec.imag.square())[..., 1:]
         total = power.sum(-1)
         amp = 2.0 * torch.sqrt(total + 1e-8) / N
         freq = self.frequency(win)
+        if tempo_hz is not None:
+            freq = torch.cat([tempo_hz.to(freq.dtype)[:, None], freq[:, 1:]], dim=1)
         offset = spec.real[..., 0] / N
         sxy = torch.einsum("mkn,kno->mko", win, self.phase_w) + self.phase_b
         phi = torch.atan2(sxy[..., 1], sxy[..., 0]) / (2.0 * math.pi)
@@ -369,6 +383,8 @@ class VQPAE(nn.Module):
 
     def __init__(self, cfg: VQPAEConfig) -> None:
         super().__init__()
+        if cfg.tracker_tempo and not cfg.tracker_input:
+            raise ValueError("VQ-PAE config: tracker_tempo needs tracker_input (the tempo is the tracker's input channel)")
         self.cfg = cfg
         self.mel = LogMel(cfg.n_fft, cfg.n_mels)
         self.encoder = CausalConvEncoder(cfg)
@@ -401,7 +417,7 @@ class VQPAE(nn.Module):
         win_idx = e[:, None] + offs[None, :]  # (M, N)
         zwin = z[bidx[:, None], :, win_idx].transpose(1, 2)  # (M, K, N)
         target = mel[:, : cfg.n_mels][bidx[:, None], :, win_idx].transpose(1, 2)  # (M, n_mels, N)
-        amp, freq, off, phi = self.pae.params(zwin)
+        amp, freq, off, phi = self.pae.params(zwin, self._tracker_hz(mel[bidx, :, e]))
         recon = self.decoder(self.pae.curves(amp, freq, off, phi), fvq)
         rec = F.mse_loss(recon, target)
         loss = rec + cfg.commitment * commit
@@ -420,6 +436,12 @@ class VQPAE(nn.Module):
                               "tempo_log2_err": float(((tempo_err * m).sum() / m.sum()).sqrt().detach())})
         return loss, stats
 
+    def _tracker_hz(self, frames: torch.Tensor) -> torch.Tensor | None:
+        """(M, n_in) input frames -> the tracker's tempo in Hz (``tracker_tempo``), else None."""
+        if not self.cfg.tracker_tempo:
+            return None
+        return tracker_tempo_hz(frames[:, self.cfg.n_mels + 2])
+
     # -- inference ------------------------------------------------------------------------
     @torch.no_grad()
     def encode_mel(self, mel: torch.Tensor, chunk: int = 4096) -> torch.Tensor:
@@ -436,7 +458,7 @@ class VQPAE(nn.Module):
         for t0 in range(0, T, chunk):  # chunks bound the (T, K, N) window tensor
             t1 = min(T, t0 + chunk)
             win = zp[:, t0 : t1 + cfg.pae_window - 1].unfold(-1, cfg.pae_window, 1).transpose(0, 1)
-            amp, freq, off, phi = self.pae.params(win)
+            amp, freq, off, phi = self.pae.params(win, self._tracker_hz(mel[:, t0:t1].T))
             out.append(self.pae.features(amp, freq, off, phi))
         parts = [fvq, torch.cat(out, 0)]
         if cfg.with_energy:

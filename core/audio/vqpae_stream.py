@@ -17,7 +17,7 @@ from scipy.special import erf as _erf
 
 from core.audio.beat_tracker import BeatTracker, channels
 from core.audio.io import HOP
-from core.audio.vqpae import VQPAE, _freq_grid, _taper
+from core.audio.vqpae import VQPAE, _freq_grid, _taper, tracker_tempo_hz
 
 
 class VQPAEStream:
@@ -100,7 +100,8 @@ class VQPAEStream:
         if self._tracker is None:
             h = self._w_in @ mel + self._b_in
         else:
-            h = self._w_in @ np.concatenate([mel, channels(self._tracker.step(x))]) + self._b_in
+            ch = channels(self._tracker.step(x))
+            h = self._w_in @ np.concatenate([mel, ch]) + self._b_in
         for cache, (w, b, d) in zip(self._caches, self._convs):
             cache[:-1] = cache[1:]
             cache[-1] = h
@@ -127,6 +128,8 @@ class VQPAEStream:
         amp = 2.0 * np.sqrt(np.maximum(tot, 0.0) + 1e-8) / N
         off = s0 / N
         freq = self._frequency(zw, off)
+        if cfg.tracker_tempo:
+            freq[0] = tracker_tempo_hz(ch[2])
         sxy = np.matmul(zw[:, None, :], self._phase_w)[:, 0] + self._phase_b
         phi = np.arctan2(sxy[:, 1], sxy[:, 0]) / (2.0 * math.pi)
         ang = -2.0 * math.pi * phi
