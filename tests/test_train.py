@@ -309,3 +309,14 @@ def test_rollout_refills_run_eager_and_trace_nothing(corpus, tmp_path, monkeypat
     for _ in range(3):
         pool.refill(model, g)
     assert pool.refills == 3 and traces == []
+
+
+def test_train_music_cli_with_the_tracker(corpus, tmp_path):
+    """`train music --vqpae-tracker`: the VQ-PAE reads the beat tracker and runs channel 0 at its tempo."""
+    from discoforcing.cli import main
+
+    out = tmp_path / "m"
+    assert main(["train", "music", "--data", str(corpus), "--out", str(out), "--preset", "tiny", "--steps", "3",
+                 "--device", "cpu", "--vqpae-tracker"]) == 0
+    cfg = json.loads((out / "music.json").read_text())["config"]
+    assert cfg["tracker_input"] and cfg["tracker_tempo"]

@@ -177,13 +177,15 @@ def train_vae(data_dir, out_dir, preset: str = "default", steps: int | None = No
 
 
 # -- music ---------------------------------------------------------------------------------------
-def train_music(data_dir, out_dir, preset: str = "default", steps: int | None = None, device: str = "auto", seed: int = 0):
-    """Train the VQ-PAE music encoder (``core.train.music``) into ``out_dir``."""
+def train_music(data_dir, out_dir, preset: str = "default", steps: int | None = None, device: str = "auto", seed: int = 0,
+                config: dict[str, Any] | None = None):
+    """Train the VQ-PAE music encoder (``core.train.music``) into ``out_dir``; ``config``:
+    ``VQPAEConfig`` fields over the preset's."""
     from core.train.music import train_music as _train_music
 
     if steps is None:
         steps = get_preset(preset).music_steps
-    return _train_music(data_dir, out_dir, preset, steps, device, seed)
+    return _train_music(data_dir, out_dir, preset, steps, device, seed, config=config)
 
 
 def make_music_encoder(kind: str, music_dir: Path):
@@ -417,10 +419,12 @@ def train_ar(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
 # -- everything --------------------------------------------------------------------------------------
 def train_all(data_dir, out_dir, preset: str = "default", device: str = "auto", seed: int = 0,
               encoders: tuple[str, ...] = ("vqpae", "librosa"), with_ar: bool = True, music_encoders: dict | None = None,
-              threads: int | None = 2, budget_scale: float | None = 1.0) -> dict[str, Any]:
+              threads: int | None = 2, budget_scale: float | None = 1.0, recorded_share: float | None = None,
+              music_config: dict[str, Any] | None = None) -> dict[str, Any]:
     """The shipped recipe: vae -> music (VQ-PAE) -> df per encoder -> the rollout fine-tune of
     those the preset has one for -> ar, into ``out_dir``. Each stage resumes if its state
-    exists; a finished stage is skipped."""
+    exists; a finished stage is skipped. ``recorded_share`` goes to the denoiser stages,
+    ``music_config`` (``VQPAEConfig`` fields) to the VQ-PAE."""
     out_dir = Path(out_dir)
     times: dict[str, Any] = {}
 
@@ -445,16 +449,17 @@ def train_all(data_dir, out_dir, preset: str = "default", device: str = "auto", 
             times["music"] = "skipped"
         else:
             print("[train all] music ...", file=sys.stderr)
-            train_music(data_dir, out_dir, preset, device=device, seed=seed)
+            train_music(data_dir, out_dir, preset, device=device, seed=seed, config=music_config)
             times["music"] = round(time.perf_counter() - t, 1)
     for enc in encoders:
         stage(f"df_{enc}", lambda enc=enc: train_df(data_dir, out_dir, enc, preset=preset, device=device, seed=seed,
-                                                   music_encoder=me.get(enc), threads=threads, budget_scale=budget_scale))
+                                                   music_encoder=me.get(enc), threads=threads, budget_scale=budget_scale,
+                                                   recorded_share=recorded_share))
     for enc in (e for e in encoders if e in get_preset(preset).rollout_train):
         # the fine-tune writes df_<enc> in place: its JSON says whether it is done
         stage(f"df_{enc}_rollout", lambda enc=enc: train_rollout(
             data_dir, out_dir, enc, preset=preset, device=device, seed=seed, music_encoder=me.get(enc), threads=threads,
-            budget_scale=budget_scale), finished=lambda _, enc=enc: rollout_done(out_dir, enc))
+            budget_scale=budget_scale, recorded_share=recorded_share), finished=lambda _, enc=enc: rollout_done(out_dir, enc))
     if with_ar:
         enc = encoders[0]
         stage("ar", lambda: train_ar(data_dir, out_dir, enc, preset=preset, device=device, seed=seed,

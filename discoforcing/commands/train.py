@@ -33,8 +33,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="scale the default preset's wall-clock budgets (0 = no budget: run every step)")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads per process (default 2)")
     p.add_argument("--recorded-share", type=float, default=None, metavar="S",
-                   help="[df, rollout] share of training crops drawn from recorded songs (default: every clip in "
+                   help="[df, rollout, all] share of training crops drawn from recorded songs (default: every clip in "
                         "proportion to its length)")
+    p.add_argument("--vqpae-tracker", action="store_true",
+                   help="[music, all] the VQ-PAE reads the causal beat tracker beside the log-mel and runs its periodic "
+                        "channel 0 at the tracker's tempo (VQPAEConfig tracker_input + tracker_tempo)")
     p.add_argument("--fresh", action="store_true", help="ignore saved training state and start over")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=handler)
@@ -51,10 +54,11 @@ def handler(args: argparse.Namespace) -> int:
     resume = not args.fresh
     common = dict(preset=args.preset, device=args.device, seed=args.seed)
     budget = dict(budget_scale=args.budget_scale, threads=max(1, args.threads))
+    music_config = {"tracker_input": True, "tracker_tempo": True} if args.vqpae_tracker else None
     if args.what == "vae":
         rep = T.train_vae(args.data, args.out, steps=args.steps, resume=resume, **common, **budget)
     elif args.what == "music":
-        rep = T.train_music(args.data, args.out, steps=args.steps, **common)
+        rep = T.train_music(args.data, args.out, steps=args.steps, config=music_config, **common)
     elif args.what == "df":
         rep = T.train_df(args.data, args.out, args.encoder, vae_dir=args.vae, music_dir=args.music, steps=args.steps,
                          prediction=args.prediction, schedule=args.schedule, resume=resume,
@@ -66,6 +70,7 @@ def handler(args: argparse.Namespace) -> int:
         rep = T.train_ar(args.data, args.out, args.encoder, vae_dir=args.vae, music_dir=args.music, steps=args.steps,
                          resume=resume, **common, **budget)
     else:
-        rep = T.train_all(args.data, args.out, **common, **budget)
+        rep = T.train_all(args.data, args.out, recorded_share=args.recorded_share, music_config=music_config,
+                          **common, **budget)
     emit(rep if isinstance(rep, dict) else {"result": str(rep)}, args.json)
     return 0
