@@ -259,12 +259,14 @@ def test_the_numpy_stream_equals_the_torch_module_on_the_shipped_weights():
 
 @pytest.mark.parametrize("tracker_tempo", [False, True])
 def test_the_beat_trackers_channels_as_input_stay_causal_and_stream_like_offline(music, tracker_tempo):
+    # with tracker_tempo, the encoder's tracker also refines its period (the recipe's --vqpae-tracker)
     # tracker_input: the causal beat tracker's phase and tempo beside the log-mel; the NumPy
     # twin runs its own tracker per tick, the torch module reads it over the whole stream
     from dataclasses import replace
 
     torch.manual_seed(0)
-    enc = VQPAEEncoder(model=VQPAE(replace(VQPAEConfig(), tracker_input=True, tracker_tempo=tracker_tempo)))
+    enc = VQPAEEncoder(model=VQPAE(replace(VQPAEConfig(), tracker_input=True, tracker_tempo=tracker_tempo,
+                                           tracker_refine=tracker_tempo)))
     assert enc.model.encoder.inp.in_channels == enc.model.cfg.n_mels + 3
     tau = 90
     other = music.copy()
@@ -281,7 +283,7 @@ def test_the_beat_trackers_channels_as_input_stay_causal_and_stream_like_offline
     if tracker_tempo:  # channel 0's tempo is the tracker's, on both paths
         from core.audio.beat_tracker import track_channels
 
-        want = 120.0 * 2.0 ** track_channels(music)[2]
+        want = 120.0 * 2.0 ** track_channels(music, refine=True)[2]
         assert np.allclose(enc.tempo_readout(a), want[: len(a)], rtol=1e-6)
         assert abs(s.readout()["bpm"] - want[len(a) - 1]) < 1e-6 * want[len(a) - 1]
 
@@ -289,8 +291,9 @@ def test_the_beat_trackers_channels_as_input_stay_causal_and_stream_like_offline
 def test_the_trackers_tempo_needs_the_trackers_input():
     from dataclasses import replace
 
-    with pytest.raises(ValueError, match="tracker_tempo needs tracker_input"):
-        VQPAE(replace(VQPAEConfig(), tracker_tempo=True))
+    for f in ("tracker_tempo", "tracker_refine"):
+        with pytest.raises(ValueError, match=f"{f} needs tracker_input"):
+            VQPAE(replace(VQPAEConfig(), **{f: True}))
 
 
 def test_train_tiny_with_the_tracker_as_input(tmp_path, corpus):

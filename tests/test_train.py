@@ -319,4 +319,4 @@ def test_train_music_cli_with_the_tracker(corpus, tmp_path):
     assert main(["train", "music", "--data", str(corpus), "--out", str(out), "--preset", "tiny", "--steps", "3",
                  "--device", "cpu", "--vqpae-tracker"]) == 0
     cfg = json.loads((out / "music.json").read_text())["config"]
-    assert cfg["tracker_input"] and cfg["tracker_tempo"]
+    assert cfg["tracker_input"] and cfg["tracker_tempo"] and cfg["tracker_refine"]

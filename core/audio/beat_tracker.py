@@ -392,15 +392,15 @@ def channels(state: BeatState) -> np.ndarray:
     return np.array([np.cos(a), np.sin(a), np.log2(max(state.bpm, 1.0) / 120.0)])
 
 
-def track_channels(audio: np.ndarray) -> np.ndarray:
+def track_channels(audio: np.ndarray, refine: bool = False) -> np.ndarray:
     """(N_CHANNELS, T) tracker channels of frame t read at the audio head (lag 0) for a stream
     from its start, T = ceil(len / HOP) (the last hop zero-padded): frame t hears samples
-    [t*HOP, (t+1)*HOP) last, as the music encoder's frame t does."""
+    [t*HOP, (t+1)*HOP) last, as the music encoder's frame t does. ``refine``: the tracker's."""
     a = np.asarray(audio, dtype=np.float64).ravel()
     T = -(-len(a) // HOP)
     x = np.zeros(T * HOP)
     x[: len(a)] = a
-    tr = BeatTracker(lag=0)
+    tr = BeatTracker(lag=0, refine=refine)
     out = np.empty((N_CHANNELS, T))
     for t in range(T):
         out[:, t] = channels(tr.step(x[t * HOP:(t + 1) * HOP]))

@@ -93,6 +93,10 @@ class VQPAEConfig:
     # tempo by 4-6 % where the tracker it reads was right (docs/experiments/recorded_music.md).
     # Needs ``tracker_input``.
     tracker_tempo: bool = False
+    # The encoder's tracker refines its period within 6 % of the metrical level it chose (the
+    # tracker's ``refine``): at 30 frames/s a fast beat's period falls between whole lags. Its
+    # own instance only; the tracker that times beat lock does not refine (there it lowered BAS).
+    tracker_refine: bool = False
     decoder_hidden: int = 64
     commitment: float = 0.25
     ema_decay: float = 0.95
@@ -383,8 +387,9 @@ class VQPAE(nn.Module):
 
     def __init__(self, cfg: VQPAEConfig) -> None:
         super().__init__()
-        if cfg.tracker_tempo and not cfg.tracker_input:
-            raise ValueError("VQ-PAE config: tracker_tempo needs tracker_input (the tempo is the tracker's input channel)")
+        for f in ("tracker_tempo", "tracker_refine"):
+            if getattr(cfg, f) and not cfg.tracker_input:
+                raise ValueError(f"VQ-PAE config: {f} needs tracker_input (the tracker is read as input channels)")
         self.cfg = cfg
         self.mel = LogMel(cfg.n_fft, cfg.n_mels)
         self.encoder = CausalConvEncoder(cfg)
@@ -484,5 +489,5 @@ class VQPAE(nn.Module):
             return mel
         from core.audio.beat_tracker import track_channels
 
-        tr = torch.from_numpy(track_channels(audio.detach().cpu().numpy()))
+        tr = torch.from_numpy(track_channels(audio.detach().cpu().numpy(), refine=self.cfg.tracker_refine))
         return torch.cat([mel, tr.to(device=mel.device, dtype=mel.dtype)], 0)

@@ -65,7 +65,7 @@ class VQPAEStream:
         self._band_dft_sum = self._band_dft.sum(0)
         self._nyq_sign = (-1.0) ** np.arange(cfg.pae_window)  # DFT bin N/2 of the window
         self._row = np.empty(cfg.dim, dtype=np.float64)
-        self._tracker = BeatTracker(lag=0) if cfg.tracker_input else None
+        self._tracker = BeatTracker(lag=0, refine=cfg.tracker_refine) if cfg.tracker_input else None
         self.reset()
 
     def reset(self) -> None:

@@ -37,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "proportion to its length)")
     p.add_argument("--vqpae-tracker", action="store_true",
                    help="[music, all] the VQ-PAE reads the causal beat tracker beside the log-mel and runs its periodic "
-                        "channel 0 at the tracker's tempo (VQPAEConfig tracker_input + tracker_tempo)")
+                        "channel 0 at the tracker's refined tempo (VQPAEConfig tracker_input, tracker_tempo, tracker_refine)")
     p.add_argument("--fresh", action="store_true", help="ignore saved training state and start over")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=handler)
@@ -54,7 +54,7 @@ def handler(args: argparse.Namespace) -> int:
     resume = not args.fresh
     common = dict(preset=args.preset, device=args.device, seed=args.seed)
     budget = dict(budget_scale=args.budget_scale, threads=max(1, args.threads))
-    music_config = {"tracker_input": True, "tracker_tempo": True} if args.vqpae_tracker else None
+    music_config = {"tracker_input": True, "tracker_tempo": True, "tracker_refine": True} if args.vqpae_tracker else None
     if args.what == "vae":
         rep = T.train_vae(args.data, args.out, steps=args.steps, resume=resume, **common, **budget)
     elif args.what == "music":
