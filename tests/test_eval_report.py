@@ -237,6 +237,8 @@ def test_report_recorded_section_on_imported_songs(setup, tmp_path, capsys):
         assert o["songs"] == 2 and o["bas"] is not None and o["bas_chance"] is not None
     assert rec["streams"]["paper_stream"]["controls"]["beat_lock"] == 0
     assert "librosa" in rec["music_probe"] and 0 <= rec["music_probe"]["librosa"]["synth_test"]["phase_err"] <= 0.5
+    lib = rec["music_probe"]["librosa"]  # the synthesized test tracks against librosa's beats too
+    assert 0 <= lib["synth_test_librosa_beats"]["phase_err"] <= 0.5 and lib["phase_err_ratio_librosa_beats"] > 0
     readme = (out / "README.md").read_text()
     assert "## Recorded music (held-out songs)" in readme and "the paper's stream (baseline)" in readme
     # the report's own corpus has no recorded songs: the section is skipped, with the reason

@@ -228,6 +228,19 @@ def _excerpt_corpus(excerpts_by_split: dict[str, Sequence[Excerpt]], root: Path)
     return root
 
 
+def _shortest_seconds(corpus_dir: str | Path, split: str) -> float:
+    """Seconds of audio of the shortest clip with audio in ``split`` (the synthesized tracks'
+    excerpt is cut no longer than that)."""
+    import soundfile as sf
+
+    from core.data.index import corpus_clips
+
+    clips = [c for c in corpus_clips(Path(corpus_dir), None, require_audio=False) if c.split == split and c.audio]
+    if not clips:
+        raise ValueError(f"{corpus_dir}: no clips with audio in split {split!r}")
+    return min(sf.info(str(c.audio)).duration for c in clips) - 0.1
+
+
 def song_tempo(encoder: Any, excerpts: Sequence[Excerpt], skip_seconds: float = 2.0) -> dict[str, Any]:
     """Per song: the median of the encoder's own tempo readout after ``skip_seconds`` against
     librosa's offline tempo of the excerpt: within 4 %, an octave off (within 4 % of half,
@@ -300,11 +313,16 @@ def beat_tracker_probe(excerpts: Sequence[Excerpt], lag: int, skip_seconds: floa
 def music_probe_recorded(corpus_dir: str | Path, synth_corpus: str | Path, checkpoint=None, split: str = "test",
                          seconds: float = 30.0, kinds: Sequence[str] = ("vqpae", "librosa"),
                          max_songs: int | None = None, train_songs: int | None = None,
-                         excerpts: Sequence[Excerpt] | None = None) -> dict[str, Any]:
+                         excerpts: Sequence[Excerpt] | None = None, synth_seconds: float = 20.0) -> dict[str, Any]:
     """The rhythm probe of each encoder: fitted on the synthesized train split, scored on the
     synthesized test split and on the recorded ``split`` (or its ``excerpts``, already cut);
     fitted on the recorded train songs (their middle excerpts; at most ``train_songs``, 0 = leave
-    this fit out), scored on the recorded ``split``; and the per-song tempo readout."""
+    this fit out), scored on the recorded ``split``; and the per-song tempo readout.
+
+    The recorded songs' targets are librosa's offline beats, which are themselves ~0.12 beats off
+    the synthesizer's exact ones on its tracks; so the synthesized test tracks are scored against
+    librosa's beats of their middle ``synth_seconds`` too (``synth_test_librosa_beats``), and
+    ``phase_err_ratio_librosa_beats`` compares the two kinds of music against one reference."""
     from core.audio.encoder import make_encoder
     from core.audio.probe import _split_rows, score_rows
 
@@ -316,8 +334,10 @@ def music_probe_recorded(corpus_dir: str | Path, synth_corpus: str | Path, check
     test_ex = middle_excerpts(corpus_dir, split, seconds, max_songs) if excerpts is None else list(excerpts)
     train_ex = middle_excerpts(corpus_dir, "train", seconds, train_songs) if train_songs != 0 else []
     out: dict[str, Any] = {"songs": len(test_ex), "train_songs": len(train_ex), "checkpoint": str(ckpt_dir)}
+    synth_ex = middle_excerpts(synth_corpus, "test", min(synth_seconds, _shortest_seconds(synth_corpus, "test")),
+                               source=None)
     with tempfile.TemporaryDirectory() as tmp:
-        root = _excerpt_corpus({"train": train_ex, "test": test_ex}, Path(tmp))
+        root = _excerpt_corpus({"train": train_ex, "test": test_ex, "synth": synth_ex}, Path(tmp))
         for kind in kinds:
             enc = make_encoder(kind, ckpt_dir if kind == "vqpae" else None)
             syn_tr = _split_rows(enc, Path(synth_corpus), ("train",))
@@ -328,7 +348,10 @@ def music_probe_recorded(corpus_dir: str | Path, synth_corpus: str | Path, check
                 res["recorded_fit_recorded"] = score_rows(enc, _split_rows(enc, root, ("train",)), rec_te)
             if callable(getattr(enc, "tempo_readout", None)):
                 res["song_tempo"] = song_tempo(enc, test_ex)
-            res["phase_err_ratio"] = _r(res["recorded_fit_synth"]["phase_err"] / res["synth_test"]["phase_err"])
+            rec_err = res["recorded_fit_synth"]["phase_err"]
+            res["phase_err_ratio"] = _r(rec_err / res["synth_test"]["phase_err"])
+            res["synth_test_librosa_beats"] = score_rows(enc, syn_tr, _split_rows(enc, root, ("synth",)))
+            res["phase_err_ratio_librosa_beats"] = _r(rec_err / res["synth_test_librosa_beats"]["phase_err"])
             out[kind] = res
     return out
 

@@ -84,6 +84,10 @@ def recorded_lines(rec: dict | None) -> list[str]:
                  lambda p: fmt(p["synth_test"]["phase_err"], 3)),
                 ("beat phase error, held-out recorded songs", lambda p: fmt(p["recorded_fit_synth"]["phase_err"], 3)),
                 ("ratio recorded / synthesized", lambda p: fmt(p.get("phase_err_ratio"), 2)),
+                ("beat phase error, synthesized test split against librosa's offline beats (20 s mid-track)",
+                 lambda p: fmt((p.get("synth_test_librosa_beats") or {}).get("phase_err"), 3)),
+                ("ratio recorded / synthesized, both against librosa's beats",
+                 lambda p: fmt(p.get("phase_err_ratio_librosa_beats"), 2)),
                 ("songs with the tempo readout within 4 % / an octave off / other", tempo)]
         lines += ["", "The music probe (`core.audio.probe`: a ridge map from the music features c_t to beat phase and "
                   "tempo, fitted on the train split of the report's corpus) and each encoder's own tempo readout "
