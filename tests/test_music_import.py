@@ -254,3 +254,56 @@ def test_fetch_and_eval_recorded_refuse_bad_input(tmp_path, capsys):
     (tmp_path / "c" / "index.json").write_text(json.dumps({"version": 1, "clips": []}))
     rc = main(["eval", "recorded", "--data", str(tmp_path / "c")])
     assert rc != 0 and "no recorded clips" in capsys.readouterr().err
+
+
+def test_causal_beat_times_follow_the_beat_and_are_causal():
+    from core.audio import HOP
+    from core.audio.beat_tracker import causal_beat_times
+
+    tr = synthesize_track(spec_from_plan(5, 20.0, [("house", 124, 12, "drop")]))
+    y = tr.audio[: len(tr.audio) // HOP * HOP]
+    bt = causal_beat_times(y, lag=13)
+    late = bt[bt > 4.0]
+    # after a few seconds every beat is within a frame of the synthesizer's exact beat
+    near = np.abs(late[:, None] - tr.beat_times[None, :]).min(1)
+    assert len(late) > 25 and np.median(near) < 1.5 / 30, np.median(near)
+    # beats read lag frames behind the head do not move when later audio changes
+    cut = 12 * SR
+    other = y.copy()
+    other[cut:] = np.random.default_rng(0).standard_normal(len(y) - cut).astype(np.float32) * 0.3
+    b2 = causal_beat_times(other, lag=13)
+    tau = cut / SR - 14 / 30  # the last frame shown before the changed audio is heard
+    np.testing.assert_allclose(bt[bt < tau - 0.2], b2[b2 < tau - 0.2])
+    with pytest.raises(ValueError, match="lag"):
+        causal_beat_times(y, lag=-1)
+
+
+def test_annotate_dances_on_the_trackers_beats_when_asked():
+    tr = synthesize_track(spec_from_plan(7, 20.0, [("house", 120, 11, "drop")]))
+    off = annotate(tr.audio)
+    an = annotate(tr.audio, dance_beats="tracker", lag=13)
+    assert an.has_beat and an.tracker.startswith("core.audio.beat_tracker.causal_beat_times (lag 13")
+    np.testing.assert_array_equal(an.extra["offline_beat_times"], off.beat_times)
+    assert abs(len(an.beat_times) - len(off.beat_times)) <= 3 and an.tempo.max() > 0
+    assert beat_fmeasure(tr.beat_times, an.beat_times) > 0.85
+    # whether there is a beat is still librosa's call: speech gets none either way
+    sp = annotate(_speechlike(20.0), dance_beats="tracker", lag=13)
+    assert not sp.has_beat and len(sp.beat_times) == 0 and sp.reason
+    with pytest.raises(ValueError, match="dance_beats"):
+        annotate(tr.audio, dance_beats="madmom")
+    with pytest.raises(ValueError, match="lag"):
+        annotate(tr.audio, dance_beats="tracker")
+
+
+def test_import_music_on_the_trackers_beats(tmp_path):
+    sf.write(tmp_path / "one.wav", _track(21, 110, 21.0), SR)
+    rep = import_music([tmp_path / "one.wav"], tmp_path / "c", test_packages=(), min_seconds=5.0,
+                       dance_beats="tracker")
+    idx = json.loads((tmp_path / "c" / "index.json").read_text())
+    assert idx["generator"]["dance_beats"] == "tracker" and idx["clips"][0]["dance_beats"] == "tracker"
+    q = rep["quality"]["overall"]
+    assert q["clips"] == 1 and 0 < q["bas_offline_beats"] <= 1 and 0 < q["bas"] <= 1
+    z = np.load(tmp_path / "c" / idx["clips"][0]["motion"])
+    assert len(z["offline_beat_times"]) > 20 and len(z["beats"]) > 20
+    with pytest.raises(ValueError, match="dance_beats"):
+        import_music([tmp_path / "one.wav"], tmp_path / "d", dance_beats="nope")

@@ -405,3 +405,32 @@ def track_channels(audio: np.ndarray, refine: bool = False) -> np.ndarray:
     for t in range(T):
         out[:, t] = channels(tr.step(x[t * HOP:(t + 1) * HOP]))
     return out
+
+
+def causal_beat_times(audio: np.ndarray, lag: int) -> np.ndarray:
+    """(B,) s: the beats the tracker gives the frames a stream shows ``lag`` frames behind the
+    audio head (beat lock's beats, ``core.engine``), for a stream from the audio's start. A beat
+    falls where the shown frame's phase wraps; its time is refined within the frame by the
+    phase and period there. For training labels that agree with what the live stream will hear
+    (``annotate(..., dance_beats="tracker")``); librosa's offline beats stay the reference."""
+    if lag < 0:
+        raise ValueError(f"lag must be >= 0 frames, got {lag}")
+    a = np.asarray(audio, dtype=np.float64).ravel()
+    T = len(a) // HOP
+    tr = BeatTracker(lag=lag)
+    ph = np.full(T, np.nan)
+    per = np.full(T, np.nan)
+    for t in range(T):
+        tr.step(a[t * HOP:(t + 1) * HOP])
+        if t - lag >= 0:
+            ph[t - lag], per[t - lag] = tr.phase_at(t - lag)
+    for f in range(max(0, T - lag), T):  # the last frames, read once the audio has ended
+        ph[f], per[f] = tr.phase_at(f)
+    f = np.flatnonzero(ph[1:] < ph[:-1]) + 1  # the phase wraps: a beat in (f - 1, f]
+    times = np.maximum(f - ph[f] * per[f], 0.0)
+    # a re-placed beat can wrap the phase twice within a beat; keep one beat per half period
+    keep: list[int] = []
+    for i in np.argsort(times, kind="stable"):
+        if not keep or times[i] - times[keep[-1]] >= 0.5 * per[f[i]]:
+            keep.append(int(i))
+    return times[keep] / FPS

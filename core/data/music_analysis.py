@@ -30,6 +30,7 @@ MIN_SILENCE_S = 0.4
 MIN_BEATS = 8
 MIN_PULSE = 0.19
 MIN_SALIENCE = 1.15
+DANCE_BEATS = ("offline", "tracker")
 
 
 @dataclass
@@ -89,8 +90,20 @@ def beat_confidence(onset_env: np.ndarray, beat_frames: np.ndarray, fps: float) 
     return out
 
 
-def annotate(audio: np.ndarray, sr: int = SR, meter: int = 4) -> MusicAnalysis:
-    """Offline annotations of a recording (mono float32; resampled to SR if ``sr`` differs)."""
+def annotate(audio: np.ndarray, sr: int = SR, meter: int = 4, dance_beats: str = "offline",
+             lag: int | None = None) -> MusicAnalysis:
+    """Offline annotations of a recording (mono float32; resampled to SR if ``sr`` differs).
+
+    ``dance_beats``: the beats everything else is laid on (downbeats, local tempo, sections, the
+    choreographer's dance): ``"offline"``, librosa's; ``"tracker"``, the causal beat tracker's
+    as the live stream's beat lock hears them (``causal_beat_times`` read ``lag`` frames behind
+    the audio head: the engine's latency, ``core.eval.recorded.tracker_lag``),
+    so that a training clip's dance agrees with the beat a causal music encoder can hear. Whether
+    the song has a beat at all is librosa's call either way."""
+    if dance_beats not in DANCE_BEATS:
+        raise ValueError(f"dance_beats must be one of {DANCE_BEATS}, got {dance_beats!r}")
+    if dance_beats == "tracker" and lag is None:
+        raise ValueError("dance_beats='tracker' needs the lag (frames) the tracker's beats are read at")
     import librosa
     from scipy.ndimage import gaussian_filter1d, median_filter
 
@@ -133,8 +146,16 @@ def annotate(audio: np.ndarray, sr: int = SR, meter: int = 4) -> MusicAnalysis:
     elif conf["salience"] < MIN_SALIENCE:
         reason = f"the tracked beats are no stronger than the rest (salience {conf['salience']:.2f} < {MIN_SALIENCE})"
     has_beat = not reason
+    tracker = "librosa.beat.beat_track (defaults)"
     if not has_beat:
         bt = np.zeros(0)
+    elif dance_beats == "tracker":
+        from core.audio.beat_tracker import causal_beat_times
+
+        offline_bt = bt
+        bt = causal_beat_times(y, lag)
+        bt = bt[~sil_mask[np.clip(np.round(bt * FPS).astype(np.int64), 0, T - 1)]] if len(bt) else bt
+        tracker = f"core.audio.beat_tracker.causal_beat_times (lag {lag} frames)"
     # downbeats: the bar phase whose beats carry the strongest low-frequency onsets
     low = librosa.onset.onset_strength(y=y, sr=SR, hop_length=HOP, fmax=250, n_mels=32)
     low = np.pad(low, (0, max(0, T - len(low))))[:T]
@@ -176,7 +197,8 @@ def annotate(audio: np.ndarray, sr: int = SR, meter: int = 4) -> MusicAnalysis:
                          meter=meter, tempo=tempo_f, energy=energy.astype(np.float32),
                          loudness_db=loud.astype(np.float32), silence=silence, sections=sections,
                          section=section, style=style, confidence=conf, has_beat=has_beat, reason=reason,
-                         extra={"tracker_bpm": round(bpm, 2)})
+                         tracker=tracker, extra={"tracker_bpm": round(bpm, 2), **(
+                             {"offline_beat_times": offline_bt} if tracker != "librosa.beat.beat_track (defaults)" else {})})
 
 
 def _sections(y: np.ndarray, T: int, bt: np.ndarray, bib: np.ndarray, energy: np.ndarray, sil: np.ndarray,

@@ -83,7 +83,7 @@ def _import_one(job: dict[str, Any]) -> dict[str, Any]:
         return {**rep, "status": "skipped", "reason": f"unreadable ({type(e).__name__}: {e})"}
     if len(audio) < 2 * SR:
         return {**rep, "status": "skipped", "reason": f"too short ({full_s:.2f} s < 2 s)"}
-    an = annotate(audio)
+    an = annotate(audio, dance_beats=job.get("dance_beats", "offline"), lag=job.get("lag"))
     T = an.frames
     audio = audio[: T * HOP]
     cid = f"{song.id}_d0"
@@ -109,6 +109,8 @@ def _import_one(job: dict[str, Any]) -> dict[str, Any]:
               "tempo": an.tempo.astype(np.float32), "energy": an.energy.astype(np.float32),
               "section": an.section.astype(np.int8), "style_id": an.style.astype(np.int8), "meter": meter_f,
               "contact": ch.contact.astype(np.int8), "dance_weight": ch.dance_weight.astype(np.float32)}
+    if "offline_beat_times" in an.extra:  # librosa's, kept beside the tracker's the dance is on
+        extras["offline_beat_times"] = an.extra["offline_beat_times"].astype(np.float64)
     write_clip(out / "motion" / f"{cid}.npz", m, extras)
     entry = {"id": cid, "motion": f"motion/{cid}.npz", "audio": audio_rel, "split": job["split"], "style": main_style,
              "seconds": round(T / FPS, 4), "licence": licence, "track": song.id, "bpm": an.bpm, "meter": an.meter,
@@ -121,6 +123,13 @@ def _import_one(job: dict[str, Any]) -> dict[str, Any]:
         entry["trimmed_from_s"] = round(full_s, 2)
         entry["start_in_file_s"] = round(start_s, 2)
     q = _clip_quality(m.joints, an.beats, an.silence, ch.contact)
+    if "offline_beat_times" in an.extra:  # danced on the tracker's beats: also scored on librosa's
+        from core.data import quality as Q
+
+        ob = np.round(an.extra["offline_beat_times"] * FPS).astype(np.int64)
+        ob = ob[(ob >= 0) & (ob < T)]
+        q["bas_offline_beats"] = Q.bas(m.joints, ob) if len(ob) else None
+        entry["dance_beats"] = "tracker"
     return {**rep, "status": "ok", "entry": entry, "quality": q, "confidence": an.confidence, "reason": an.reason,
             "sections": len(an.sections), "elapsed_s": round(time.perf_counter() - t0, 2)}
 
@@ -137,7 +146,8 @@ def _summary(qs: list[dict[str, Any]]) -> dict[str, Any]:
     still = [s for q in qs for s in q["stillness"]]
     from core.data.quality import STILL_RATIO
 
-    return {"clips": len(qs), "bas": m("bas"), "skate_share": m("skate_share"),
+    extra = {"bas_offline_beats": m("bas_offline_beats")} if any("bas_offline_beats" in q for q in qs) else {}
+    return {"clips": len(qs), "bas": m("bas"), **extra, "skate_share": m("skate_share"),
             "skate_share_2p5cm_0p5ms": m("skate_share_2p5cm_0p5ms"), "planted_slide_max_m": mx("planted_slide_max_m"),
             "min_height_m": (round(float(min(q["min_height_m"] for q in qs)), 5) if qs else None),
             "penetration_share": m("penetration_share"), "speed_max_ms": mx("speed_max_ms"),
@@ -148,14 +158,26 @@ def _summary(qs: list[dict[str, Any]]) -> dict[str, Any]:
 def import_music(src: Sequence[str | Path] | str | Path, out_dir: str | Path, test_packages: Sequence[str] = TEST_PACKAGES,
                  seed: int = 0, jobs: int = 1, append: bool = False, test_split: str = "test",
                  licence: str | None = None, max_songs: int | None = None,
-                 max_seconds: float | None = MAX_SONG_S, min_seconds: float = MIN_SONG_S) -> dict[str, Any]:
+                 max_seconds: float | None = MAX_SONG_S, min_seconds: float = MIN_SONG_S,
+                 dance_beats: str = "offline") -> dict[str, Any]:
     """Import recorded songs as (music, dance) corpus clips; returns the import and quality report.
 
     ``src``: files and folders (see ``find_songs``). Songs of ``test_packages`` go to the split
     ``test_split`` (held out of training), the rest to train / val. ``append`` adds the clips to
     an existing corpus (the synthesized one), replacing clips with the same id; otherwise ``out``
     must not hold another corpus. ``licence`` is the licence of a user's own files. A song longer
-    than ``max_seconds`` gives its middle ``max_seconds`` (None: whole songs)."""
+    than ``max_seconds`` gives its middle ``max_seconds`` (None: whole songs). ``dance_beats``:
+    the beats the dance is laid on, librosa's offline ones or the causal tracker's as beat lock
+    hears them (``core.data.music_analysis.annotate``)."""
+    from core.data.music_analysis import DANCE_BEATS
+
+    if dance_beats not in DANCE_BEATS:
+        raise ValueError(f"dance_beats must be one of {DANCE_BEATS}, got {dance_beats!r}")
+    lag = None
+    if dance_beats == "tracker":
+        from core.eval.recorded import tracker_lag
+
+        lag = tracker_lag()
     t0 = time.perf_counter()
     paths = [src] if isinstance(src, (str, Path)) else list(src)
     if not paths:
@@ -176,7 +198,8 @@ def import_music(src: Sequence[str | Path] | str | Path, out_dir: str | Path, te
         old = json.loads(idx_path.read_text())
     (out / "audio").mkdir(parents=True, exist_ok=True)
     (out / "motion").mkdir(parents=True, exist_ok=True)
-    jobs_l = [{"song": s, "out": str(out), "seed": int(seed), "max_seconds": max_seconds,
+    jobs_l = [{"song": s, "out": str(out), "seed": int(seed), "max_seconds": max_seconds, "dance_beats": dance_beats,
+               "lag": lag,
                "split": test_split if split_of(s, test_packages) == "test" else split_of(s, test_packages)}
               for s in songs]
     if jobs > 1:
@@ -199,13 +222,15 @@ def import_music(src: Sequence[str | Path] | str | Path, out_dir: str | Path, te
         index = dict(old)
         gens = old.get("generators") or ([old["generator"]] if "generator" in old else [])
         index["generators"] = gens + [{"name": "core.data.music_import.import_music", "seed": int(seed),
-                                       "test_packages": list(test_packages), "test_split": test_split}]
+                                       "test_packages": list(test_packages), "test_split": test_split,
+                                       "dance_beats": dance_beats}]
         index["sources"] = sorted(set(old.get("sources", [old.get("source", "synth")])) | {"recorded"})
         index["clips"] = clips
     else:
         index = {"version": 1, "fps": FPS, "sr": SR, "source": "recorded", "sources": ["recorded"],
                  "generator": {"name": "core.data.music_import.import_music", "seed": int(seed),
-                               "test_packages": list(test_packages), "test_split": test_split},
+                               "test_packages": list(test_packages), "test_split": test_split,
+                               "dance_beats": dance_beats},
                  "clips": new}
     idx_path.write_text(json.dumps(index, indent=1, sort_keys=True) + "\n")
     by_pkg: dict[str, list] = {}
@@ -222,7 +247,8 @@ def import_music(src: Sequence[str | Path] | str | Path, out_dir: str | Path, te
                "per_package": {k: _summary(v) for k, v in sorted(by_pkg.items())},
                "per_style": {k: _summary(v) for k, v in sorted(by_style.items())},
                "no_beat": no_beat,
-               "note": ("dancer BAS is scored against the clip's own annotated beats (librosa's); a song with no "
+               "note": ("dancer BAS is scored against the clip's own annotated beats (librosa's, or the tracker's "
+                        "with dance_beats='tracker', when bas_offline_beats scores it on librosa's); a song with no "
                         "beat has no BAS and a dancer who stands")}
     return {"out": str(out), "songs": len(songs), "clips": len(new), "skipped": skipped, "splits": splits,
             "packages": {k: len(v) for k, v in sorted(by_pkg.items())},
