@@ -298,7 +298,7 @@ def test_annotate_dances_on_the_trackers_beats_when_asked():
 def test_import_music_on_the_trackers_beats(tmp_path):
     sf.write(tmp_path / "one.wav", _track(21, 110, 21.0), SR)
     rep = import_music([tmp_path / "one.wav"], tmp_path / "c", test_packages=(), min_seconds=5.0,
-                       dance_beats="tracker")
+                       dance_beats="tracker", lag=13)
     idx = json.loads((tmp_path / "c" / "index.json").read_text())
     assert idx["generator"]["dance_beats"] == "tracker" and idx["clips"][0]["dance_beats"] == "tracker"
     q = rep["quality"]["overall"]
@@ -307,3 +307,14 @@ def test_import_music_on_the_trackers_beats(tmp_path):
     assert len(z["offline_beat_times"]) > 20 and len(z["beats"]) > 20
     with pytest.raises(ValueError, match="dance_beats"):
         import_music([tmp_path / "one.wav"], tmp_path / "d", dance_beats="nope")
+    with pytest.raises(ValueError, match="lag"):
+        import_music([tmp_path / "one.wav"], tmp_path / "d", dance_beats="tracker")
+    # the command reads the engine's latency for the lag
+    from core.eval.recorded import tracker_lag
+    from discoforcing.cli import main
+
+    assert main(["data", "import-music", "--src", str(tmp_path / "one.wav"), "--out", str(tmp_path / "e"),
+                 "--test-packages", "", "--dance-beats", "tracker"]) == 0
+    z = np.load(next((tmp_path / "e" / "motion").glob("*.npz")), allow_pickle=False)
+    assert "offline_beat_times" in z and len(z["beats"]) > 20
+    assert f"(lag {tracker_lag()} frames)" in json.loads(str(z["meta"]))["beat_tracker"]

@@ -159,7 +159,7 @@ def import_music(src: Sequence[str | Path] | str | Path, out_dir: str | Path, te
                  seed: int = 0, jobs: int = 1, append: bool = False, test_split: str = "test",
                  licence: str | None = None, max_songs: int | None = None,
                  max_seconds: float | None = MAX_SONG_S, min_seconds: float = MIN_SONG_S,
-                 dance_beats: str = "offline") -> dict[str, Any]:
+                 dance_beats: str = "offline", lag: int | None = None) -> dict[str, Any]:
     """Import recorded songs as (music, dance) corpus clips; returns the import and quality report.
 
     ``src``: files and folders (see ``find_songs``). Songs of ``test_packages`` go to the split
@@ -168,16 +168,14 @@ def import_music(src: Sequence[str | Path] | str | Path, out_dir: str | Path, te
     must not hold another corpus. ``licence`` is the licence of a user's own files. A song longer
     than ``max_seconds`` gives its middle ``max_seconds`` (None: whole songs). ``dance_beats``:
     the beats the dance is laid on, librosa's offline ones or the causal tracker's as beat lock
-    hears them (``core.data.music_analysis.annotate``)."""
+    hears them, read ``lag`` frames behind the audio head (``core.data.music_analysis.annotate``;
+    the engine's latency is ``core.eval.recorded.tracker_lag()``)."""
     from core.data.music_analysis import DANCE_BEATS
 
     if dance_beats not in DANCE_BEATS:
         raise ValueError(f"dance_beats must be one of {DANCE_BEATS}, got {dance_beats!r}")
-    lag = None
-    if dance_beats == "tracker":
-        from core.eval.recorded import tracker_lag
-
-        lag = tracker_lag()
+    if dance_beats == "tracker" and lag is None:
+        raise ValueError("dance_beats='tracker' needs the lag (frames) the tracker's beats are read at")
     t0 = time.perf_counter()
     paths = [src] if isinstance(src, (str, Path)) else list(src)
     if not paths:

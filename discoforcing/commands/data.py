@@ -166,13 +166,14 @@ def _fetch_music(args: argparse.Namespace) -> int:
 def _import_music(args: argparse.Namespace) -> int:
     from core.data.music_import import import_music
     from core.data.songs import TEST_PACKAGES
+    from core.eval.recorded import tracker_lag
 
     test = TEST_PACKAGES if args.test_packages is None else tuple(
         n.strip() for n in args.test_packages.split(",") if n.strip())
     rep = import_music(args.src, args.out, test_packages=test, seed=args.seed, jobs=args.jobs, append=args.append,
                        test_split=args.test_split, licence=args.licence, max_songs=args.max_songs,
                        max_seconds=args.max_seconds or None, min_seconds=args.min_seconds,
-                       dance_beats=args.dance_beats)
+                       dance_beats=args.dance_beats, lag=tracker_lag() if args.dance_beats == "tracker" else None)
     if args.json:
         emit(rep, True)
     else:
