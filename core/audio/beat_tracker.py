@@ -410,8 +410,9 @@ def track_channels(audio: np.ndarray, refine: bool = False) -> np.ndarray:
 def causal_beat_times(audio: np.ndarray, lag: int) -> np.ndarray:
     """(B,) s: the beats the tracker gives the frames a stream shows ``lag`` frames behind the
     audio head (beat lock's beats, ``core.engine``), for a stream from the audio's start. A beat
-    falls where the shown frame's phase wraps; its time is refined within the frame by the
-    phase and period there. For training labels that agree with what the live stream will hear
+    falls where the shown frame's phase wraps, at the time its phase and period there put it
+    (the DP's beat frame: whole frames, so a beat of 10.5 frames alternates 10 and 11). For
+    training labels that agree with what the live stream will hear
     (``annotate(..., dance_beats="tracker")``); librosa's offline beats stay the reference."""
     if lag < 0:
         raise ValueError(f"lag must be >= 0 frames, got {lag}")

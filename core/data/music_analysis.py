@@ -146,14 +146,13 @@ def annotate(audio: np.ndarray, sr: int = SR, meter: int = 4, dance_beats: str =
     elif conf["salience"] < MIN_SALIENCE:
         reason = f"the tracked beats are no stronger than the rest (salience {conf['salience']:.2f} < {MIN_SALIENCE})"
     has_beat = not reason
-    tracker = "librosa.beat.beat_track (defaults)"
+    tracker, offline_bt = "librosa.beat.beat_track (defaults)", None
     if not has_beat:
         bt = np.zeros(0)
     elif dance_beats == "tracker":
         from core.audio.beat_tracker import causal_beat_times
 
-        offline_bt = bt
-        bt = causal_beat_times(y, lag)
+        offline_bt, bt = bt, causal_beat_times(y, lag)
         bt = bt[~sil_mask[np.clip(np.round(bt * FPS).astype(np.int64), 0, T - 1)]] if len(bt) else bt
         tracker = f"core.audio.beat_tracker.causal_beat_times (lag {lag} frames)"
     # downbeats: the bar phase whose beats carry the strongest low-frequency onsets
@@ -197,8 +196,8 @@ def annotate(audio: np.ndarray, sr: int = SR, meter: int = 4, dance_beats: str =
                          meter=meter, tempo=tempo_f, energy=energy.astype(np.float32),
                          loudness_db=loud.astype(np.float32), silence=silence, sections=sections,
                          section=section, style=style, confidence=conf, has_beat=has_beat, reason=reason,
-                         tracker=tracker, extra={"tracker_bpm": round(bpm, 2), **(
-                             {"offline_beat_times": offline_bt} if tracker != "librosa.beat.beat_track (defaults)" else {})})
+                         tracker=tracker, extra={"tracker_bpm": round(bpm, 2),
+                                                 **({} if offline_bt is None else {"offline_beat_times": offline_bt})})
 
 
 def _sections(y: np.ndarray, T: int, bt: np.ndarray, bib: np.ndarray, energy: np.ndarray, sil: np.ndarray,
