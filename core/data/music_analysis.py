@@ -90,6 +90,14 @@ def beat_confidence(onset_env: np.ndarray, beat_frames: np.ndarray, fps: float) 
     return out
 
 
+def check_dance_beats(dance_beats: str, lag: int | None) -> None:
+    """A clear error for a ``dance_beats`` that ``annotate`` does not know, or a tracker without its lag."""
+    if dance_beats not in DANCE_BEATS:
+        raise ValueError(f"dance_beats must be one of {DANCE_BEATS}, got {dance_beats!r}")
+    if dance_beats == "tracker" and lag is None:
+        raise ValueError("dance_beats='tracker' needs the lag (frames) the tracker's beats are read at")
+
+
 def annotate(audio: np.ndarray, sr: int = SR, meter: int = 4, dance_beats: str = "offline",
              lag: int | None = None) -> MusicAnalysis:
     """Offline annotations of a recording (mono float32; resampled to SR if ``sr`` differs).
@@ -100,10 +108,7 @@ def annotate(audio: np.ndarray, sr: int = SR, meter: int = 4, dance_beats: str =
     the audio head: the engine's latency, ``core.eval.recorded.tracker_lag``),
     so that a training clip's dance agrees with the beat a causal music encoder can hear. Whether
     the song has a beat at all is librosa's call either way."""
-    if dance_beats not in DANCE_BEATS:
-        raise ValueError(f"dance_beats must be one of {DANCE_BEATS}, got {dance_beats!r}")
-    if dance_beats == "tracker" and lag is None:
-        raise ValueError("dance_beats='tracker' needs the lag (frames) the tracker's beats are read at")
+    check_dance_beats(dance_beats, lag)
     import librosa
     from scipy.ndimage import gaussian_filter1d, median_filter
 
@@ -132,7 +137,11 @@ def annotate(audio: np.ndarray, sr: int = SR, meter: int = 4, dance_beats: str =
     tempo, bt = librosa.beat.beat_track(onset_envelope=env, sr=SR, units="time")
     bpm = float(np.atleast_1d(tempo)[0])
     bt = np.asarray(bt, dtype=np.float64)
-    bt = bt[~sil_mask[np.clip(np.round(bt * FPS).astype(np.int64), 0, T - 1)]] if len(bt) else bt
+
+    def outside_silence(times: np.ndarray) -> np.ndarray:
+        return times[~sil_mask[np.clip(np.round(times * FPS).astype(np.int64), 0, T - 1)]] if len(times) else times
+
+    bt = outside_silence(bt)
     env_fps = SR / 512.0
     conf = beat_confidence(env, np.round(bt * env_fps).astype(np.int64), env_fps)
     music_frames = int((~sil_mask).sum())
@@ -152,8 +161,7 @@ def annotate(audio: np.ndarray, sr: int = SR, meter: int = 4, dance_beats: str =
     elif dance_beats == "tracker":
         from core.audio.beat_tracker import causal_beat_times
 
-        offline_bt, bt = bt, causal_beat_times(y, lag)
-        bt = bt[~sil_mask[np.clip(np.round(bt * FPS).astype(np.int64), 0, T - 1)]] if len(bt) else bt
+        offline_bt, bt = bt, outside_silence(causal_beat_times(y, lag))
         tracker = f"core.audio.beat_tracker.causal_beat_times (lag {lag} frames)"
     # downbeats: the bar phase whose beats carry the strongest low-frequency onsets
     low = librosa.onset.onset_strength(y=y, sr=SR, hop_length=HOP, fmax=250, n_mels=32)

@@ -21,7 +21,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from core.data.choreo import Dancer, choreograph, random_dancer
-from core.data.music_analysis import analyze_audio, annotate, to_annotations
+from core.data.music_analysis import analyze_audio, annotate, check_dance_beats, to_annotations
 from core.data.songs import AUDIO_SUFFIXES, MIN_SONG_S, TEST_PACKAGES, Song, find_songs, load_song
 from core.data.synth import FPS, HOP, SECTIONS, SR, STYLE_NAMES
 from core.motion.io import save_motion
@@ -109,8 +109,9 @@ def _import_one(job: dict[str, Any]) -> dict[str, Any]:
               "tempo": an.tempo.astype(np.float32), "energy": an.energy.astype(np.float32),
               "section": an.section.astype(np.int8), "style_id": an.style.astype(np.int8), "meter": meter_f,
               "contact": ch.contact.astype(np.int8), "dance_weight": ch.dance_weight.astype(np.float32)}
-    if "offline_beat_times" in an.extra:  # librosa's, kept beside the tracker's the dance is on
-        extras["offline_beat_times"] = an.extra["offline_beat_times"].astype(np.float64)
+    offline = an.extra.get("offline_beat_times")  # librosa's, when the dance is on the tracker's
+    if offline is not None:
+        extras["offline_beat_times"] = offline.astype(np.float64)
     write_clip(out / "motion" / f"{cid}.npz", m, extras)
     entry = {"id": cid, "motion": f"motion/{cid}.npz", "audio": audio_rel, "split": job["split"], "style": main_style,
              "seconds": round(T / FPS, 4), "licence": licence, "track": song.id, "bpm": an.bpm, "meter": an.meter,
@@ -123,10 +124,10 @@ def _import_one(job: dict[str, Any]) -> dict[str, Any]:
         entry["trimmed_from_s"] = round(full_s, 2)
         entry["start_in_file_s"] = round(start_s, 2)
     q = _clip_quality(m.joints, an.beats, an.silence, ch.contact)
-    if "offline_beat_times" in an.extra:  # danced on the tracker's beats: also scored on librosa's
+    if offline is not None:  # danced on the tracker's beats: also scored on librosa's
         from core.data import quality as Q
 
-        ob = np.round(an.extra["offline_beat_times"] * FPS).astype(np.int64)
+        ob = np.round(offline * FPS).astype(np.int64)
         ob = ob[(ob >= 0) & (ob < T)]
         q["bas_offline_beats"] = Q.bas(m.joints, ob) if len(ob) else None
         entry["dance_beats"] = "tracker"
@@ -170,12 +171,7 @@ def import_music(src: Sequence[str | Path] | str | Path, out_dir: str | Path, te
     the beats the dance is laid on, librosa's offline ones or the causal tracker's as beat lock
     hears them, read ``lag`` frames behind the audio head (``core.data.music_analysis.annotate``;
     the engine's latency is ``core.eval.recorded.tracker_lag()``)."""
-    from core.data.music_analysis import DANCE_BEATS
-
-    if dance_beats not in DANCE_BEATS:
-        raise ValueError(f"dance_beats must be one of {DANCE_BEATS}, got {dance_beats!r}")
-    if dance_beats == "tracker" and lag is None:
-        raise ValueError("dance_beats='tracker' needs the lag (frames) the tracker's beats are read at")
+    check_dance_beats(dance_beats, lag)  # before any song is read
     t0 = time.perf_counter()
     paths = [src] if isinstance(src, (str, Path)) else list(src)
     if not paths:
