@@ -318,3 +318,36 @@ def test_import_music_on_the_trackers_beats(tmp_path):
     z = np.load(next((tmp_path / "e" / "motion").glob("*.npz")), allow_pickle=False)
     assert "offline_beat_times" in z and len(z["beats"]) > 20
     assert f"(lag {tracker_lag()} frames)" in json.loads(str(z["meta"]))["beat_tracker"]
+
+
+def test_steady_beat_grid_evens_whole_frame_and_replaced_beats():
+    from core.data.music_analysis import steady_beat_grid
+
+    # a 10.5-frame beat on whole frames, one beat re-placed a third of a beat early, then a gap
+    iv = np.r_[[10, 11] * 12, 7, 14, [10, 11] * 6, 60, [10, 11] * 6] / 30.0
+    b = np.r_[0.0, np.cumsum(iv)]
+    s = steady_beat_grid(b)
+    assert len(s) == len(b) and np.all(np.diff(s) > 0)
+    d = np.diff(s) * 30
+    gap = int(np.argmax(d))
+    assert d[gap] > 50  # the gap is kept, not spread over the grid's beats
+    steady = np.r_[d[2:gap - 2], d[gap + 3:-2]]  # away from the grid's ends
+    assert np.abs(steady - 10.5).max() < 1.1, np.round(d, 2)  # raw: 7 and 14 frames
+    assert np.abs(np.diff(d[4:20])).max() < 0.2  # 10, 11, 10, 11 becomes 10.5 each
+    # the level and, away from the re-placed beat, the phase stay the tracker's
+    assert np.median(np.abs(s - b)) < 0.5 / 30
+    np.testing.assert_array_equal(steady_beat_grid(b[:2]), b[:2])
+
+
+def test_annotate_dances_on_a_steady_grid_of_the_trackers_beats():
+    # 124 bpm: 14.52 frames a beat, so the raw beats alternate 14 and 15 frames
+    tr = synthesize_track(spec_from_plan(7, 20.0, [("house", 124, 11, "drop")]))
+    raw = annotate(tr.audio, dance_beats="tracker", lag=13)
+    an = annotate(tr.audio, dance_beats="steady", lag=13)
+    assert an.has_beat and "steady grid" in an.tracker
+    np.testing.assert_array_equal(an.extra["offline_beat_times"], raw.extra["offline_beat_times"])
+    assert len(an.beat_times) == len(raw.beat_times) and beat_fmeasure(tr.beat_times, an.beat_times) > 0.85
+    late = lambda b: np.diff(b[b > 4.0])  # the tracker's first seconds find the beat
+    assert np.std(late(an.beat_times)) < 0.5 * np.std(late(raw.beat_times))
+    with pytest.raises(ValueError, match="steady.*lag"):
+        annotate(tr.audio, dance_beats="steady")

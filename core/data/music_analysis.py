@@ -30,7 +30,8 @@ MIN_SILENCE_S = 0.4
 MIN_BEATS = 8
 MIN_PULSE = 0.19
 MIN_SALIENCE = 1.15
-DANCE_BEATS = ("offline", "tracker")
+DANCE_BEATS = ("offline", "tracker", "steady")
+STEADY_HALF = 4  # beats on either side of the line a steady grid fits
 
 
 @dataclass
@@ -94,8 +95,31 @@ def check_dance_beats(dance_beats: str, lag: int | None) -> None:
     """A clear error for a ``dance_beats`` that ``annotate`` does not know, or a tracker without its lag."""
     if dance_beats not in DANCE_BEATS:
         raise ValueError(f"dance_beats must be one of {DANCE_BEATS}, got {dance_beats!r}")
-    if dance_beats == "tracker" and lag is None:
-        raise ValueError("dance_beats='tracker' needs the lag (frames) the tracker's beats are read at")
+    if dance_beats != "offline" and lag is None:
+        raise ValueError(f"dance_beats={dance_beats!r} needs the lag (frames) the tracker's beats are read at")
+
+
+def steady_beat_grid(times: np.ndarray, half: int = STEADY_HALF) -> np.ndarray:
+    """(B,) s: beats on a steady grid, each moved onto the line fitted through it and its
+    ``half`` neighbours on either side (a grid cut where an interval is over 1.8 times the local
+    median: a gap, not a beat). For the causal tracker's beats as dance labels: its re-placed
+    beats (one interval in 25 under three quarters of its neighbours') and whole-frame intervals
+    (a 10.5-frame beat alternating 10 and 11) would squeeze a move into a short beat; the line
+    keeps its metrical level and, but for the re-placements, its phase."""
+    from scipy.ndimage import median_filter
+
+    b = np.sort(np.asarray(times, dtype=np.float64).ravel())
+    if len(b) < 3:
+        return b
+    iv = np.diff(b)
+    cut = np.flatnonzero(iv > 1.8 * median_filter(iv, size=9, mode="nearest")) + 1
+    out = b.copy()
+    for seg in np.split(np.arange(len(b)), cut):
+        for k in range(len(seg)):
+            w = seg[max(0, k - half):k + half + 1]
+            if len(w) >= 3:
+                out[seg[k]] = np.polyval(np.polyfit(w, b[w], 1), seg[k])
+    return out
 
 
 def annotate(audio: np.ndarray, sr: int = SR, meter: int = 4, dance_beats: str = "offline",
@@ -105,7 +129,8 @@ def annotate(audio: np.ndarray, sr: int = SR, meter: int = 4, dance_beats: str =
     ``dance_beats``: the beats everything else is laid on (downbeats, local tempo, sections, the
     choreographer's dance): ``"offline"``, librosa's; ``"tracker"``, the causal beat tracker's
     as the live stream's beat lock hears them (``causal_beat_times`` read ``lag`` frames behind
-    the audio head: the engine's latency, ``core.eval.recorded.tracker_lag``),
+    the audio head: the engine's latency, ``core.eval.recorded.tracker_lag``); ``"steady"``, the
+    tracker's on a steady grid (``steady_beat_grid``),
     so that a training clip's dance agrees with the beat a causal music encoder can hear. Whether
     the song has a beat at all is librosa's call either way."""
     check_dance_beats(dance_beats, lag)
@@ -158,11 +183,14 @@ def annotate(audio: np.ndarray, sr: int = SR, meter: int = 4, dance_beats: str =
     tracker, offline_bt = "librosa.beat.beat_track (defaults)", None
     if not has_beat:
         bt = np.zeros(0)
-    elif dance_beats == "tracker":
+    elif dance_beats != "offline":
         from core.audio.beat_tracker import causal_beat_times
 
         offline_bt, bt = bt, outside_silence(causal_beat_times(y, lag))
         tracker = f"core.audio.beat_tracker.causal_beat_times (lag {lag} frames)"
+        if dance_beats == "steady":
+            bt = steady_beat_grid(bt)
+            tracker += f", on a steady grid (a line through +-{STEADY_HALF} beats)"
     # downbeats: the bar phase whose beats carry the strongest low-frequency onsets
     low = librosa.onset.onset_strength(y=y, sr=SR, hop_length=HOP, fmax=250, n_mels=32)
     low = np.pad(low, (0, max(0, T - len(low))))[:T]

@@ -130,7 +130,7 @@ def _import_one(job: dict[str, Any]) -> dict[str, Any]:
         ob = np.round(offline * FPS).astype(np.int64)
         ob = ob[(ob >= 0) & (ob < T)]
         q["bas_offline_beats"] = Q.bas(m.joints, ob) if len(ob) else None
-        entry["dance_beats"] = "tracker"
+        entry["dance_beats"] = job["dance_beats"]
     return {**rep, "status": "ok", "entry": entry, "quality": q, "confidence": an.confidence, "reason": an.reason,
             "sections": len(an.sections), "elapsed_s": round(time.perf_counter() - t0, 2)}
 
@@ -168,8 +168,8 @@ def import_music(src: Sequence[str | Path] | str | Path, out_dir: str | Path, te
     an existing corpus (the synthesized one), replacing clips with the same id; otherwise ``out``
     must not hold another corpus. ``licence`` is the licence of a user's own files. A song longer
     than ``max_seconds`` gives its middle ``max_seconds`` (None: whole songs). ``dance_beats``:
-    the beats the dance is laid on, librosa's offline ones or the causal tracker's as beat lock
-    hears them, read ``lag`` frames behind the audio head (``core.data.music_analysis.annotate``;
+    the beats the dance is laid on, librosa's offline ones, the causal tracker's as beat lock
+    hears them, read ``lag`` frames behind the audio head, or the tracker's on a steady grid (``core.data.music_analysis.annotate``;
     the engine's latency is ``core.eval.recorded.tracker_lag()``)."""
     check_dance_beats(dance_beats, lag)  # before any song is read
     t0 = time.perf_counter()
@@ -242,7 +242,7 @@ def import_music(src: Sequence[str | Path] | str | Path, out_dir: str | Path, te
                "per_style": {k: _summary(v) for k, v in sorted(by_style.items())},
                "no_beat": no_beat,
                "note": ("dancer BAS is scored against the clip's own annotated beats (librosa's, or the tracker's "
-                        "with dance_beats='tracker', when bas_offline_beats scores it on librosa's); a song with no "
+                        "with dance_beats='tracker' or 'steady', when bas_offline_beats scores it on librosa's); a song with no "
                         "beat has no BAS and a dancer who stands")}
     return {"out": str(out), "songs": len(songs), "clips": len(new), "skipped": skipped, "splits": splits,
             "packages": {k: len(v) for k, v in sorted(by_pkg.items())},

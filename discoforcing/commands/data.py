@@ -82,9 +82,9 @@ def register(subparsers) -> None:
                     help="a longer song gives its middle this many seconds (0: whole songs; default 120)")
     im.add_argument("--min-seconds", type=float, default=20.0,
                     help="shorter audio files are sound effects, not songs, and are left out (default 20)")
-    im.add_argument("--dance-beats", choices=("offline", "tracker"), default="offline",
-                    help="beats the dance is laid on: librosa's offline ones (default) or the causal beat tracker's, "
-                         "as the live stream hears them")
+    im.add_argument("--dance-beats", choices=("offline", "tracker", "steady"), default="offline",
+                    help="beats the dance is laid on: librosa's offline ones (default), the causal beat tracker's "
+                         "as the live stream hears them, or steady: the tracker's on a steady grid")
     im.add_argument("--json", action="store_true")
     im.set_defaults(func=_import_music)
 
@@ -173,7 +173,7 @@ def _import_music(args: argparse.Namespace) -> int:
     rep = import_music(args.src, args.out, test_packages=test, seed=args.seed, jobs=args.jobs, append=args.append,
                        test_split=args.test_split, licence=args.licence, max_songs=args.max_songs,
                        max_seconds=args.max_seconds or None, min_seconds=args.min_seconds,
-                       dance_beats=args.dance_beats, lag=tracker_lag() if args.dance_beats == "tracker" else None)
+                       dance_beats=args.dance_beats, lag=None if args.dance_beats == "offline" else tracker_lag())
     if args.json:
         emit(rep, True)
     else:
