@@ -103,7 +103,7 @@ def steady_beat_grid(times: np.ndarray, half: int = STEADY_HALF) -> np.ndarray:
     """(B,) s: beats on a steady grid, each moved onto the line fitted through it and its
     ``half`` neighbours on either side (a grid cut where an interval is over 1.8 times the local
     median: a gap, not a beat). For the causal tracker's beats as dance labels: its re-placed
-    beats (one interval in 25 under three quarters of its neighbours') and whole-frame intervals
+    beats (one interval in 23 under three quarters of its neighbours') and whole-frame intervals
     (a 10.5-frame beat alternating 10 and 11) would squeeze a move into a short beat; the line
     keeps its metrical level and, but for the re-placements, its phase."""
     from scipy.ndimage import median_filter

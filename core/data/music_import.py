@@ -169,8 +169,8 @@ def import_music(src: Sequence[str | Path] | str | Path, out_dir: str | Path, te
     must not hold another corpus. ``licence`` is the licence of a user's own files. A song longer
     than ``max_seconds`` gives its middle ``max_seconds`` (None: whole songs). ``dance_beats``:
     the beats the dance is laid on, librosa's offline ones, the causal tracker's as beat lock
-    hears them, read ``lag`` frames behind the audio head, or the tracker's on a steady grid (``core.data.music_analysis.annotate``;
-    the engine's latency is ``core.eval.recorded.tracker_lag()``)."""
+    hears them, read ``lag`` frames behind the audio head, or the tracker's on a steady grid
+    (``core.data.music_analysis.annotate``; the engine's latency is ``core.eval.recorded.tracker_lag()``)."""
     check_dance_beats(dance_beats, lag)  # before any song is read
     t0 = time.perf_counter()
     paths = [src] if isinstance(src, (str, Path)) else list(src)
