@@ -38,6 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vqpae-tracker", action="store_true",
                    help="[music, all] the VQ-PAE reads the causal beat tracker beside the log-mel and runs its periodic "
                         "channel 0 at the tracker's refined tempo (VQPAEConfig tracker_input, tracker_tempo, tracker_refine)")
+    p.add_argument("--vae-data", default=None, metavar="DIR",
+                   help="[all] corpus the VAE and its normalizers are trained on (default: --data)")
     p.add_argument("--fresh", action="store_true", help="ignore saved training state and start over")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=handler)
@@ -71,6 +73,6 @@ def handler(args: argparse.Namespace) -> int:
                          resume=resume, **common, **budget)
     else:
         rep = T.train_all(args.data, args.out, recorded_share=args.recorded_share, music_config=music_config,
-                          **common, **budget)
+                          vae_data=args.vae_data, **common, **budget)
     emit(rep if isinstance(rep, dict) else {"result": str(rep)}, args.json)
     return 0
