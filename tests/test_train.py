@@ -325,6 +325,7 @@ def test_train_music_cli_with_the_tracker(corpus, tmp_path):
 def test_train_all_fits_the_vae_on_its_own_corpus(corpus, tmp_path):
     """`train all --vae-data DIR`: the VAE and its feature normalizer are fitted on DIR's clips,
     not on --data's (the recipe keeps recorded clips out of the VAE)."""
+    from core.data.dataset import load_corpus
     from core.motion.normalize import Normalizer
     from core.train.train import train_all
 
@@ -334,7 +335,5 @@ def test_train_all_fits_the_vae_on_its_own_corpus(corpus, tmp_path):
     rep = json.loads((out / "train_vae/report.json").read_text())
     assert rep["clips"] == 2  # small's train split, where corpus has 3
     mean = Normalizer.load(out / "feature_norm.safetensors").mean
-    from core.data.dataset import load_corpus
-
     feats = np.concatenate([c.features for c in load_corpus(small, ("train",))])
     assert np.allclose(mean, feats.mean(0), atol=1e-4)

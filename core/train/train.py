@@ -420,7 +420,7 @@ def train_ar(data_dir, out_dir, encoder: str = "vqpae", vae_dir=None, music_dir=
 def train_all(data_dir, out_dir, preset: str = "default", device: str = "auto", seed: int = 0,
               encoders: tuple[str, ...] = ("vqpae", "librosa"), with_ar: bool = True, music_encoders: dict | None = None,
               threads: int | None = 2, budget_scale: float | None = 1.0, recorded_share: float | None = None,
-              music_config: dict[str, Any] | None = None, vae_data=None) -> dict[str, Any]:
+              music_config: dict[str, Any] | None = None, vae_data: str | Path | None = None) -> dict[str, Any]:
     """The shipped recipe: vae -> music (VQ-PAE) -> df per encoder -> the rollout fine-tune of
     those the preset has one for -> ar, into ``out_dir``. Each stage resumes if its state
     exists; a finished stage is skipped. ``recorded_share`` goes to the denoiser stages,
@@ -444,7 +444,8 @@ def train_all(data_dir, out_dir, preset: str = "default", device: str = "auto", 
         times[name] = round(time.perf_counter() - t, 1)
 
     me = music_encoders or {}
-    stage("vae", lambda: train_vae(vae_data if vae_data is not None else data_dir, out_dir, preset, device=device, seed=seed, threads=threads, budget_scale=budget_scale))
+    vae_data = data_dir if vae_data is None else vae_data
+    stage("vae", lambda: train_vae(vae_data, out_dir, preset, device=device, seed=seed, threads=threads, budget_scale=budget_scale))
     if "vqpae" in encoders and "vqpae" not in me:
         t = time.perf_counter()
         if (out_dir / "music.json").exists():
