@@ -207,14 +207,16 @@ class Engine:
         return self._encoders[kind]
 
     def _rest_latent(self) -> torch.Tensor:
-        """The normalized latent of standing still in the rest pose (the stream's start)."""
+        """The normalized latent of standing still at ease (the stream's start): arms down, not
+        SMPL's T-pose, so the first page never shows a body with its arms straight out."""
         b = self.bundle
+        from core.motion.at_ease import at_ease
         from core.motion.rep272 import encode_272
-        from core.motion.skeleton import pelvis_height
 
         T = 16
-        rot = np.tile(np.eye(3), (T, 22, 1, 1))
-        root = np.tile([0.0, pelvis_height(self.offsets), 0.0], (T, 1))
+        rest = at_ease(self.offsets)  # t = 0: breathed out, still
+        rot = np.tile(rest["rotations"], (T, 1, 1, 1))
+        root = np.tile(rest["root"], (T, 1))
         feats = encode_272(rot, root, self.offsets)
         m = torch.from_numpy(b.normalizer.normalize(feats)).float()[None]
         with torch.no_grad():

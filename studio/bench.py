@@ -18,8 +18,9 @@ Three uses:
     (``/proc/thread-self/schedstat``, the run-queue wait): a tick that is long because other
     processes held the cores shows that wait; one that is long for our own reasons does not.
 
-``python -m studio.bench --screenshot PNG``
-    The page as a first-time user sees it (1400x1000), a few seconds after it opens.
+``python -m studio.bench --screenshot PNG [--muted]``
+    The page as a first-time user sees it (1400x1000), a few seconds after it opens; with
+    ``--muted``, after Mute, both bodies standing at ease.
 
 The per-tick figures (wall, CPU, run-queue wait) are ``studio.ticklog``'s; the soak is
 ``studio.soak``; the page in a browser is ``studio.browser``.
@@ -77,9 +78,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, help="write the soak's JSON here (and the per-tick rows beside it, .ticks.npy)")
     ap.add_argument("--screenshot-after", type=Path, help="soak: a screenshot of the page at the end")
     ap.add_argument("--screenshot", type=Path, help="only take a screenshot of the page as a new user sees it")
+    ap.add_argument("--muted", action="store_true", help="--screenshot: after Mute (both bodies at rest)")
     a = ap.parse_args(argv)
     if a.screenshot is not None:
-        print(first_look(a.screenshot))
+        print(first_look(a.screenshot, muted=a.muted))
         return 0
     if a.soak is not None:
         if a.soak <= 0:

@@ -85,8 +85,9 @@ def screenshot(studio, page, path: str | Path, settle_s: float = 3.0, timeout_s:
     return path
 
 
-def first_look(path: str | Path) -> Path:
-    """The page as a first-time user sees it, 1400x1000, with the dancer in view."""
+def first_look(path: str | Path, muted: bool = False) -> Path:
+    """The page as a first-time user sees it, 1400x1000, with the dancer in view; ``muted``:
+    after Mute, both bodies come to rest (standing at ease)."""
     from playwright.sync_api import sync_playwright
 
     from studio.app import Studio, StudioConfig
@@ -97,6 +98,9 @@ def first_look(path: str | Path) -> Path:
             browser = launch(p)
             page = open_page(browser, studio.url)
             time.sleep(15.0)  # the scene fades in; software WebGL on a busy machine takes a while
+            if muted:
+                studio.set_muted(True)
+                time.sleep(float(studio.source.latency_s) + 4.0)  # the ease to rest, and the G1 after it
             out = screenshot(studio, page, path, settle_s=8.0)
             browser.close()
     finally:

@@ -286,6 +286,7 @@ class Stage:
         self._follow_t = 0.0
         self.mode = "recentre"
         self.set_mode(mode)
+        self.show_at_ease()  # the mesh's bind pose is SMPL's T-pose: never let a page show it
         # Both bodies in view, a little left of centre (the panel covers the right of the page).
         server.initial_camera.position = CAMERA_POSITION
         server.initial_camera.look_at = CAMERA_LOOK_AT
@@ -344,6 +345,17 @@ class Stage:
                 cam.position = (p[0] + step[0], p[1], p[2] + step[1])
                 cam.look_at = (a[0] + step[0], a[1], a[2] + step[1])
         self._set_floor(self._follow_sent)
+
+    def show_at_ease(self) -> None:
+        """Pose the avatar standing at ease (``core.motion.at_ease``) on its mark: what a page
+        shows before the first frame arrives."""
+        from types import SimpleNamespace
+
+        from core.motion.at_ease import at_ease
+
+        offsets = self.bind - self.bind[[max(p, 0) for p in PARENTS[:len(self.bind)]]]
+        rest = at_ease(offsets)
+        self.show(SimpleNamespace(rotations=rest["rotations"], joints=rest["joints"], beat_phase=0.0), None, silent=True)
 
     def show(self, frame: Any, robot_poses: Any = None, silent: bool = False) -> None:
         """One frame: avatar bones (world), robot bodies, beat ring (still when ``silent``: no

@@ -210,7 +210,9 @@ def test_hold_stands_still_in_silence_and_dances_again_after():
     out = dict(_run_lock(BeatLockParams(depth=0.0, hold=True), 260, silent=silent))
     step = lambda f: float(np.abs(out[f + 1]["joints"] - out[f]["joints"]).max())
     assert step(90) > 1e-4
-    assert all(step(f) < 1e-7 for f in range(110, 158))  # still within ease_in frames of the silence
+    # at rest within ease_in frames of the silence: standing at ease, only breathing (under a
+    # millimetre a frame), where the dance swung the arms by centimetres
+    assert all(step(f) < 1e-3 for f in range(121, 158))
     assert step(185) > 1e-4  # and moving again once the music is back
 
 

@@ -18,8 +18,10 @@ online and causally.
 
 *Hold*: when the music of the shown frame and of the next ``hold_after`` frames is below
 ``hold_db`` (the tracker heard them: the audio head is ``lag`` frames ahead of the shown frame),
-the body eases to a stop within ``ease_in`` frames and stays; when the music returns it eases
-back into the generated dance over ``ease_out`` frames.
+the body eases over ``ease_in`` frames from wherever the dance was into standing at ease
+(:mod:`core.motion.at_ease`: arms down, weight on both feet, breathing) on the spot where it
+stopped, and stays; when the music returns it eases back into the generated dance over
+``ease_out`` frames.
 
 Depth 0 and hold off is the paper's stream exactly: the stage then passes frames through
 unchanged and adds no latency.
@@ -32,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from core.motion.at_ease import at_ease, heading_of
 from core.motion.fk import forward_kinematics
 from core.timebase import FPS
 
@@ -47,7 +50,7 @@ class BeatLockParams:
     back: int = 12  # frames of generated poses kept behind the shown frame
     hold_db: float = -50.0  # RMS dBFS below which a frame of music counts as silent
     hold_after: int = 4  # frames of silence (from the shown frame on) before the body stops
-    ease_in: int = 6  # frames to come to rest
+    ease_in: int = 18  # frames to come to rest (standing at ease): 0.6 s, an ease, not a snap
     ease_out: int = 9  # frames to ease back into the dance
     # for the first fresh_s seconds of a new song (a switch; push's song_age): the beat clock's
     # gain, and m changes at once. None: as in steady state. The engine's default is 1 (the
@@ -106,6 +109,7 @@ class BeatLock:
         self._m_want, self._m_for = 1, 0  # a new m must be wanted for a while before it is taken
         self._gain = 1.0  # 1 = dancing, 0 = held
         self._held: dict | None = None  # the pose the body rests in
+        self._anchor: dict | None = None  # the pose shown when the rest began (where, facing where)
         self._last: dict | None = None  # the last pose shown
         self._shown = -1  # the last frame index shown
 
@@ -159,10 +163,13 @@ class BeatLock:
         r = 1.0 - p.depth * np.cos(2.0 * np.pi * (hit_phase - back)) - p.pull * (self._s - centre)
         self._s = float(np.clip(self._s + (r - 1.0), -p.back, D))
         out = self._at(shown + self._s)
-        # hold: ease the gain toward 0 in silence, back toward 1 when the music returns
+        # hold: ease the gain toward 0 in silence, back toward 1 when the music returns; the body
+        # rests standing at ease (core.motion.at_ease, breathing) where the dance left it, not
+        # frozen in whatever pose the dance was in
         if p.hold and silent_ahead:
             if self._held is None:
-                self._held = self._last if self._last is not None else out
+                self._anchor = self._last if self._last is not None else out
+            self._held = self._at_ease(self._anchor, shown)
             self._gain = max(0.0, self._gain - 1.0 / max(1, p.ease_in))
         else:
             self._gain = min(1.0, self._gain + 1.0 / max(1, p.ease_out))
@@ -183,6 +190,20 @@ class BeatLock:
         pending = [(i, q) for i, q in self._buf if i > self._shown and i < int(index)]
         self.reset()
         return pending + [(int(index), pose)]
+
+    @staticmethod
+    def _at_ease(anchor: dict, shown: int) -> dict:
+        """Standing at ease (breathing at the shown frame's time) on the spot of ``anchor``, facing
+        its way; joints are the FK of its rotations and root, as everywhere."""
+        rest = at_ease(np.asarray(anchor["offsets"], np.float64), shown / FPS,
+                       heading=heading_of(np.asarray(anchor["rotations"][0], np.float64)),
+                       xz=np.asarray(anchor["root"], np.float64)[[0, 2]])
+        out = dict(anchor)
+        out.update(rotations=rest["rotations"].astype(np.float32), root=rest["root"].astype(np.float32),
+                   joints=rest["joints"].astype(np.float32))
+        if anchor.get("joints_decoded") is not None:
+            out["joints_decoded"] = out["joints"]
+        return out
 
     @staticmethod
     def _smooth(g: float) -> float:
