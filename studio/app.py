@@ -31,7 +31,7 @@ from studio.gui import (PLOT_POINTS, GuiHandles, build_gui, label_to_encoder, la
                         md_text, replace_upload)
 from studio.readouts import (SILENCE_DB, TickStats, error_text, loudness_db, plot_series, readout_lines,
                              status_line)
-from studio.recorder import Recorder, robot_npz_bytes, wire_take
+from studio.recorder import Recorder, robot_npz_bytes, take_meta, wire_take
 from studio.robot_link import RobotLink, reference_for, robot_trajectory
 from studio.scene import Stage, load_avatar, load_robot_meshes
 from studio.source import open_source
@@ -97,7 +97,7 @@ class Studio:
         self.tracks = TrackList(demo_tracks())
         self.output = open_output(self.program, self.clock, delay_s=float(self.source.latency_s), volume=0.8,
                                   enable=config.sound)
-        self.recorder = Recorder()
+        self.recorder = Recorder(music_events=self.program.events if hasattr(self.program, "events") else None)
         # an imported real-dance clip (data import-g1moves) brings its own G1 reference: play that
         self.robot = RobotLink(config.robot_mode, reference=reference_for(config.motion))
 
@@ -300,9 +300,8 @@ class Studio:
                   robot_available=self.robot.available, on_error=self._error)
 
     def _take_meta(self) -> dict[str, Any]:
-        c = self.source.controls
-        return {"source": self.kind, "controls": {k: getattr(c, k) for k in c.__dataclass_fields__},
-                "track": self.current.name if self.current else None, "latency_s": float(self.source.latency_s)}
+        return take_meta(self.source, self.kind, self.robot.mode if self.robot.available else "off",
+                         self.current.name if self.current else ("microphone" if self.mic is not None else None))
 
     def _demo_done(self) -> None:
         self.gui.demo.label = "Play music transition demo"
@@ -327,7 +326,7 @@ class Studio:
         self._level = level
         silent = level < SILENCE_DB or bool(self.source.controls.muted)
         self._latest = frame
-        self.recorder.add(frame)
+        self.recorder.add(frame, self._music_time)
         self.robot.push(frame)
         self.ticks.add(music_frame, float(frame.tick_ms))
         self._hist.append((self._music_time, max(level, -60.0), 0.0 if silent else frame.beat_phase, frame.tick_ms))
