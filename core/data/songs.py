@@ -43,38 +43,78 @@ DEFAULT_CACHE = Path(os.environ.get("DISCOFORCING_MUSIC_CACHE", "~/.cache/discof
 @dataclass(frozen=True)
 class PackageSpec:
     """Where a Debian package keeps its songs: file globs (relative to the unpacked root) and,
-    for songs inside game archives, (archive glob, member glob) pairs."""
+    for songs inside game archives, (archive glob, member glob) pairs; ``genre`` is the package's
+    music as its game and track titles describe it (one label per package, not heard song by song)."""
 
     name: str
     include: tuple[str, ...] = ("**/*",)
     archives: tuple[tuple[str, str], ...] = ()
     note: str = ""
+    genre: str = "unlabelled"
 
+
+# Kenta Cho's shooting games ship their techno / trance tracks as Ogg beside WAV sound effects.
+_CHO = "usr/share/games/{}/sounds/**/*.ogg"
 
 PACKAGES: dict[str, PackageSpec] = {p.name: p for p in (
     PackageSpec("nexuiz-music", (), (("usr/share/games/nexuiz/data/music.pk3", "sound/cdtracks/*"),),
-                "electronic / metal, inside a .pk3 archive"),
+                "electronic / metal, inside a .pk3 archive", "electronic / metal"),
     PackageSpec("fretsonfire-songs-muldjord", ("usr/share/games/fretsonfire/data/songs/**/*",),
-                note="metal, each song as stems (song.ogg + guitar.ogg [+ rhythm.ogg])"),
-    PackageSpec("warzone2100-music", ("usr/share/games/warzone2100/music/**/*",), note="Opus"),
-    PackageSpec("hyperrogue-music", ("usr/share/hyperrogue/music/*",)),
-    PackageSpec("planetblupi-music-ogg", ("usr/share/planetblupi/music/*",)),
+                note="metal, each song as stems (song.ogg + guitar.ogg [+ rhythm.ogg])", genre="rock / metal"),
+    PackageSpec("warzone2100-music", ("usr/share/games/warzone2100/music/**/*",), note="Opus", genre="soundtrack"),
+    PackageSpec("hyperrogue-music", ("usr/share/hyperrogue/music/*",), genre="soundtrack"),
+    PackageSpec("planetblupi-music-ogg", ("usr/share/planetblupi/music/*",), genre="game pop"),
     PackageSpec("openarena-data", (), (("usr/share/games/openarena/*/*.pk3", "music/*"),),
                 "its .pk3 archives hold sound effects; no music was found in 0.8.5split-14"),
     PackageSpec("wesnoth-1.16-music", ("usr/share/games/wesnoth/*/data/core/music/*", "usr/share/games/**/music/*"),
-                note="orchestral"),
-    PackageSpec("drascula-music", ("usr/share/scummvm/drascula/**/*",), note="one copy per language (deduplicated)"),
+                note="orchestral", genre="orchestral"),
+    PackageSpec("drascula-music", ("usr/share/scummvm/drascula/**/*",), note="one copy per language (deduplicated)",
+                genre="soundtrack"),
+    # the test split's packages (RECORDED_SPLITS): none of them has been heard by any choice made here
+    PackageSpec("fretsonfire-songs-sectoid", ("usr/share/games/fretsonfire/data/songs/**/*",),
+                note="each song as stems (song.ogg + guitar.ogg)", genre="rock / metal"),
+    *(PackageSpec(f"{g}-data", (_CHO.format(g),), note="Kenta Cho's shooting game", genre="electronic")
+      for g in ("a7xpg", "gunroar", "mu-cade", "parsec47", "rrootage", "torus-trooper")),
+    PackageSpec("tumiki-fighters-data", (_CHO.format("tumiki-fighters"),), note="Kenta Cho's shooting game",
+                genre="chiptune"),
+    PackageSpec("powermanga-data", ("usr/share/games/powermanga/sound/**/music_*.ogg",), genre="chiptune"),
+    PackageSpec("pushover-data", ("usr/share/pushover/themes/*.ogg",), note="one theme per world (aztec, japanese, ...)",
+                genre="world / themed"),
+    PackageSpec("xmoto-data", ("usr/share/games/xmoto/Textures/Musics/*.ogg",), genre="game pop / rock"),
+    PackageSpec("extremetuxracer-data", ("usr/share/games/etr/music/*.ogg",), genre="game pop / rock"),
+    PackageSpec("funnyboat", ("usr/share/games/funnyboat/data/*.ogg",), genre="game pop / rock"),
+    PackageSpec("lincity-ng-data", ("usr/share/games/lincity-ng/music/**/*.ogg",), genre="game pop / rock"),
 )}
-# Held out of training as the recorded-music test split: whole packages (21 songs, rock / metal /
-# electronic, 90-190 bpm), the kind of music a new user uploads first.
-TEST_PACKAGES: tuple[str, ...] = ("nexuiz-music", "fretsonfire-songs-muldjord")
-TRAIN_PACKAGES: tuple[str, ...] = tuple(n for n in PACKAGES if n not in TEST_PACKAGES)
+# Recorded songs in three parts, whole packages each. Validation: the two packages that guided
+# every choice of recipe and beat lock so far (21 songs, rock / metal / electronic, 90-190 bpm);
+# choices are made here. Test: packages no choice has heard, read only to report a shipped change
+# (rock / metal, electronic, chiptune, world / themed, game pop; docs/experiments/beat-tracker-scores.md).
+# Train: the rest.
+RECORDED_SPLITS: dict[str, tuple[str, ...]] = {
+    "validation": ("nexuiz-music", "fretsonfire-songs-muldjord"),
+    "test": ("fretsonfire-songs-sectoid", "a7xpg-data", "gunroar-data", "mu-cade-data", "parsec47-data",
+             "rrootage-data", "torus-trooper-data", "tumiki-fighters-data", "powermanga-data", "pushover-data",
+             "xmoto-data", "extremetuxracer-data", "funnyboat", "lincity-ng-data"),
+}
+# Held out of training (the importer's held-out split): every package of validation and test.
+HELD_OUT_PACKAGES: tuple[str, ...] = RECORDED_SPLITS["validation"] + RECORDED_SPLITS["test"]
+TEST_PACKAGES: tuple[str, ...] = HELD_OUT_PACKAGES  # the importer's name for its held-out packages
+TRAIN_PACKAGES: tuple[str, ...] = tuple(n for n in PACKAGES if n not in HELD_OUT_PACKAGES)
+RECORDED_SPLITS["train"] = TRAIN_PACKAGES
+
+
+def package_split(name: str) -> str:
+    """"train", "validation" or "test": the recorded split a known package belongs to."""
+    if name not in PACKAGES:
+        raise ValueError(f"unknown music package {name!r} (known: {', '.join(PACKAGES)})")
+    return next(s for s, names in RECORDED_SPLITS.items() if name in names)
 
 
 def licence_of(copyright_text: str) -> str:
     """The licence a Debian ``copyright`` file gives to the package's files: the ``License:``
     of the ``Files: *`` stanza of a machine-readable file, else the licence its prose names
-    (Creative Commons, GPL with its version and "or later"). "unknown" when it names none."""
+    (Creative Commons, GPL with its version and "or later"), or the MIT / BSD text it quotes.
+    "unknown" when it names none."""
     text = copyright_text
     if re.match(r"\s*Format:", text):
         for stanza in re.split(r"\n\s*\n", text):
@@ -93,6 +133,11 @@ def licence_of(copyright_text: str) -> str:
     if m:
         later = re.search(r"(any|at your option)[^.]{0,30}later version", flat, re.I)
         return f"GPL-{m.group(1)}{'+' if later else ''}"
+    # permissive licences that a copyright file quotes in full rather than names
+    if re.search(r"Permission is hereby granted, free of charge, to any person obtaining a copy", flat, re.I):
+        return "MIT"
+    if re.search(r"Redistribution and use in source and binary forms, with or without modification", flat, re.I):
+        return "BSD-3-Clause" if re.search(r"neither the name", flat, re.I) else "BSD-2-Clause"
     return "unknown"
 
 
@@ -146,8 +191,8 @@ def fetch_packages(names: Sequence[str] = tuple(PACKAGES), cache: str | Path = D
         licence = licence_of(cfile.read_text(errors="replace")) if cfile.exists() else "unknown"
         manifest[name] = {"version": version, "deb": deb_path.name, "licence": licence,
                           "copyright": str(cfile.relative_to(dest)) if cfile.exists() else None,
-                          "songs": len(find_songs([dest], package=name)), "test": name in TEST_PACKAGES,
-                          "note": PACKAGES[name].note}
+                          "songs": len(find_songs([dest], package=name)), "split": package_split(name),
+                          "test": name in TEST_PACKAGES, "genre": PACKAGES[name].genre, "note": PACKAGES[name].note}
     manifest_path.write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
     return {"cache": str(cache), "packages": {n: manifest[n] for n in names}}
 

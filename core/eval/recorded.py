@@ -55,6 +55,7 @@ class Excerpt:
     beats: np.ndarray  # (B,) frames of the excerpt
     bpm: float  # librosa's tempo of the excerpt
     dancer: np.ndarray | None = None  # (T, 22, 3) the corpus dancer over the same frames
+    genre: str = ""  # the package's genre label (``core.data.songs.PackageSpec.genre``), when known
 
     @property
     def frames(self) -> int:
@@ -72,7 +73,10 @@ def middle_excerpts(corpus_dir: str | Path, split: str = "test", seconds: float 
                     max_songs: int | None = None, source: str | None = "recorded") -> list[Excerpt]:
     """The excerpts of the recorded songs of ``split`` (clips with ``source == "recorded"``, or
     of every clip with audio for ``source=None``; songs the importer found no beat in are left
-    out: there is nothing to align to)."""
+    out: there is nothing to align to). ``corpus_dir`` may also be a folder of songs (a
+    ``fetch-music`` cache): then ``split`` is a recorded split of its packages (``song_excerpts``)."""
+    if is_song_folder(corpus_dir):  # a fetch-music cache: its packages' recorded splits
+        return song_excerpts(corpus_dir, split, seconds, max_songs)
     from core.audio.io import load_audio
     from core.data.index import corpus_clips
     from core.data.quality import track_beats
@@ -105,6 +109,69 @@ def middle_excerpts(corpus_dir: str | Path, split: str = "test", seconds: float 
         dancer = np.asarray(m.joints[s0:s0 + n], np.float32) if len(m.joints) >= s0 + n else None
         out.append(Excerpt(c.id, c.entry.get("package", "?"), c.entry.get("licence", "?"), seg, int(s0), beats, float(bpm),
                            dancer))
+    return out
+
+
+def is_song_folder(path: str | Path) -> bool:
+    """Whether ``path`` is a folder of songs (a ``fetch-music`` cache, an unpacked package, a
+    music collection) rather than an imported corpus (one with ``index.json``)."""
+    p = Path(path)
+    return p.is_dir() and not (p / "index.json").exists()
+
+
+def song_excerpts(music_dir: str | Path, split: str = "validation", seconds: float = 30.0,
+                  max_songs: int | None = None, skipped: list[dict[str, str]] | None = None) -> list[Excerpt]:
+    """The middle ``seconds`` of each song of a recorded split (``core.data.songs.RECORDED_SPLITS``:
+    train, validation, test) found under ``music_dir`` (a ``fetch-music`` cache), with librosa's
+    offline beats of the excerpt, straight from the packages (no import). A song shorter than the
+    excerpt, or whose excerpt the importer's beat check finds no beat in (too few beats, no
+    periodic pulse, beats no stronger than the rest), is left out and, with ``skipped``, listed
+    there with the reason. ``split="all"``: every song under ``music_dir``."""
+    import librosa
+
+    from core.data.music_analysis import MIN_BEATS, MIN_PULSE, MIN_SALIENCE, beat_confidence
+    from core.data.quality import track_beats
+    from core.data.songs import PACKAGES, RECORDED_SPLITS, find_songs, load_song
+
+    if split != "all" and split not in RECORDED_SPLITS:
+        raise ValueError(f"unknown recorded split {split!r} (one of {', '.join(RECORDED_SPLITS)}, or all)")
+    songs = find_songs([music_dir])
+    if split != "all":
+        songs = [s for s in songs if s.package in RECORDED_SPLITS[split]]
+    if not songs:
+        raise ValueError(f"{music_dir}: no songs of split {split!r} (fetch them with `discoforcing data fetch-music "
+                         f"--cache {music_dir}`)")
+    n = int(round(seconds * FPS))
+    out: list[Excerpt] = []
+    for song in songs:
+        if max_songs is not None and len(out) >= max_songs:
+            break
+        audio, full_s, start_s = load_song(song, max_seconds=seconds)
+        why = ""
+        if len(audio) // HOP < n:
+            why = f"{full_s:.1f} s, shorter than the {seconds:g} s excerpt"
+        else:
+            seg = audio[: n * HOP].astype(np.float32)
+            bpm, bt = track_beats(seg, SR)
+            env = librosa.onset.onset_strength(y=seg, sr=SR)
+            conf = beat_confidence(env, np.round(bt * SR / 512.0).astype(np.int64), SR / 512.0)
+            if len(bt) < MIN_BEATS:
+                why = f"librosa found {len(bt)} beats (< {MIN_BEATS})"
+            elif conf["pulse"] < MIN_PULSE:
+                why = f"no periodic pulse ({conf['pulse']:.2f} < {MIN_PULSE})"
+            elif conf["salience"] < MIN_SALIENCE:
+                why = f"beats no stronger than the rest (salience {conf['salience']:.2f} < {MIN_SALIENCE})"
+        if why:
+            if skipped is not None:
+                skipped.append({"id": song.id, "package": song.package, "why": why})
+            continue
+        beats = np.unique(np.round(bt * FPS).astype(np.int64))
+        beats = beats[(beats >= 0) & (beats < n)]
+        spec = PACKAGES.get(song.package)
+        out.append(Excerpt(song.id, song.package, song.licence, seg, int(round(start_s * FPS)), beats, float(bpm),
+                           None, spec.genre if spec else ""))
+    if not out:
+        raise ValueError(f"{music_dir}: no song of split {split!r} has a beat in its middle {seconds:g} s")
     return out
 
 
@@ -156,7 +223,8 @@ def score_motion(joints: Sequence[np.ndarray], excerpts: Sequence[Excerpt]) -> d
         other = excerpts[(i + 1) % len(excerpts)]
         prof, cnt = M.beat_speed_profile(j, ex.beats)
         off, dep = M.beat_stop_timing(j, ex.beats)
-        rows.append({"id": ex.id, "package": ex.package, "bpm": round(ex.bpm, 2), "band": tempo_band(ex.bpm),
+        rows.append({"id": ex.id, "package": ex.package, "genre": ex.genre, "bpm": round(ex.bpm, 2),
+                     "band": tempo_band(ex.bpm),
                      "bas": _bas(j, ex.beats), "bas_chance": _bas(j, other.beats), "chance_from": other.id,
                      "_prof": prof, "_cnt": cnt, "_off": off, "_dep": dep})
 
@@ -173,8 +241,10 @@ def score_motion(joints: Sequence[np.ndarray], excerpts: Sequence[Excerpt]) -> d
 
     by_band = {b: pool([r for r in rows if r["band"] == b]) for b, _, _ in TEMPO_BANDS if any(r["band"] == b for r in rows)}
     pkgs = sorted({r["package"] for r in rows})
+    genres = sorted({r["genre"] for r in rows if r["genre"]})
     return {"overall": pool(rows), "per_tempo_band": by_band,
             "per_package": {p: pool([r for r in rows if r["package"] == p]) for p in pkgs},
+            **({"per_genre": {g: pool([r for r in rows if r["genre"] == g]) for g in genres}} if genres else {}),
             "songs": [{k: (_r(v) if isinstance(v, float) else v) for k, v in r.items() if not k.startswith("_")}
                       for r in rows]}
 
