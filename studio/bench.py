@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
 
         res = soak(a.soak, out=a.out, screenshot_after=a.screenshot_after)
         brief = {k: res.get(k) for k in ("minutes", "engine_thread", "studio_rss_growth_after_warmup_mb",
-                                         "studio_frames_skipped", "user_steps")}
+                                         "studio_frames_skipped", "user_steps", "wander", "takes")}
         brief["ticks_all"] = {k: v for k, v in res["ticks_all"].items() if k != "over_2x_ticks"}
         brief["errors"] = res["errors"]
         print(json.dumps(brief, indent=1))

@@ -51,6 +51,8 @@ class ScriptedUser:
         self.errors: list[str] = []
         self.song = _song(folder / "my_song.wav")
         self.round = 0
+        self.takes: list[dict] = []  # each downloaded take: where it starts, where the dancer was
+        self.t0 = time.monotonic()
 
     def _step(self, name: str, fn) -> None:
         t0 = time.monotonic()
@@ -118,6 +120,11 @@ class ScriptedUser:
         say("downloaded")
         if p is None or Path(p).stat().st_size < 1000:
             raise RuntimeError("the downloaded take is empty")
+        with np.load(p) as z:  # where the take starts (the origin) and where the dancer was in the studio
+            w = json.loads(str(z["meta"])).get("world_start", {})
+            self.takes.append({"t_min": round((time.monotonic() - self.t0) / 60.0, 2),
+                               "start_from_origin_m": round(float(np.linalg.norm(z["root"][0, [0, 2]])), 5),
+                               "world_from_origin_m": round(float(np.linalg.norm(w.get("root_xz_m", [np.nan] * 2))), 3)})
 
     def upload(self) -> None:
         pg, st = self.page, self.studio
@@ -162,6 +169,34 @@ class ScriptedUser:
             self._step(name, fn)
         self.round += 1
         stop.wait(max(0.0, t0 + period_s - time.monotonic()))
+
+
+class Wander:
+    """How far the dancer's pelvis strays over the floor from where the stream began (XZ,
+    metres), called with each frame from the engine thread; sampled once a second of frames."""
+
+    def __init__(self) -> None:
+        self.start: np.ndarray | None = None
+        self.rows: list[tuple[float, float]] = []  # (monotonic s, distance m)
+        self._n = 0
+
+    def __call__(self, frame) -> None:
+        xz = np.asarray(frame.root, np.float64)[[0, 2]]
+        if self.start is None:
+            self.start = xz
+        self._n += 1
+        if self._n % 30 == 0:
+            self.rows.append((time.monotonic(), float(np.linalg.norm(xz - self.start))))
+
+    def summary(self) -> dict:
+        if not self.rows:
+            return {}
+        a = np.asarray(self.rows)
+        t = (a[:, 0] - a[0, 0]) / 60.0
+        per10 = [round(float(a[(t >= m) & (t < m + 10), 1].max()), 2) for m in range(0, int(np.ceil(t[-1] + 1e-9)), 10)
+                 if ((t >= m) & (t < m + 10)).any()]
+        return {"max_m": round(float(a[:, 1].max()), 2), "end_m": round(float(a[-1, 1]), 2),
+                "max_per_10_min_m": per10}
 
 
 def _all_errors(studio) -> list[str]:
@@ -210,6 +245,8 @@ def soak(minutes: float, out: Path | None = None, screenshot_after: Path | None 
     studio = Studio(StudioConfig(port=free_port(), sound=False, folder=folder / "studio"))
     log = TickLog()
     studio.source.subscribe(log)
+    wander = Wander()
+    studio.source.subscribe(wander)
     console: list[str] = []
     mem: list[dict] = []
     stop = threading.Event()
@@ -277,6 +314,8 @@ def soak(minutes: float, out: Path | None = None, screenshot_after: Path | None 
             result["studio_rss_growth_after_warmup_mb"] = round(float(rss[-1] - rss[0]), 1)
             result["studio_rss_max_minus_first_after_warmup_mb"] = round(float(rss.max() - rss[0]), 1)
         result["studio_frames_skipped"] = int(studio.ticks.skipped)
+        result["wander"] = wander.summary()
+        result["takes"] = user.takes
         result["user_steps"] = {"done": len(user.log), "failed": sum(not s["ok"] for s in user.log),
                                 "by_kind": {k: sum(1 for s in user.log if s["step"] == k) for k in {s["step"] for s in user.log}}}
         result["errors"] = {"studio": _all_errors(studio), "page": console, "user_steps": user.errors}
