@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import collections
 import threading
+import warnings
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,13 +24,15 @@ from typing import Any
 
 import numpy as np
 
+from core.audio.io import AudioClipWarning
 from core.timebase import FPS
 from studio.audio import HOP, SR, file_source, input_device_reason, is_paused, mic_source
 from studio.audio_out import open_output
 from studio.demo import DemoRunner, pick_tracks, script
 from studio.gui import (PLOT_POINTS, GuiHandles, build_gui, label_to_encoder, label_to_sampler, label_to_view,
                         md_text, replace_upload)
-from studio.readouts import (SILENCE_DB, TickStats, error_text, loudness_db, plot_series, readout_lines,
+from studio.readouts import (SILENCE_DB, TempoReading, TempoReadout, TickStats, audio_notes, error_text, loudness_db,
+                             plot_series, readout_lines, song_position,
                              status_line)
 from studio.recorder import Recorder, robot_npz_bytes, take_meta, wire_take
 from studio.robot_link import RobotLink, reference_for, robot_trajectory
@@ -82,6 +85,7 @@ class Studio:
         self._shown: Any = None
         self._stop = threading.Event()
         self.ticks = TickStats()
+        self.tempo = TempoReadout()  # the beat tracker's tempo, steadied (what beat lock times the dance on)
         self._music_time = 0.0  # music time (s, on the timeline) of the newest frame
         self._level = -120.0  # loudness of the newest frame's audio (dB below full scale)
         self._upload_stale = False
@@ -200,7 +204,9 @@ class Studio:
     def upload(self, name: str, content: bytes) -> Track | None:
         """Accept an upload and play it, or show why not (the music keeps playing either way)."""
         try:
-            track = self.tracks.add(accept_upload(name, content, self.folder / "uploads"))
+            with warnings.catch_warnings(record=True) as caught:  # a clipped file plays: say so on the page
+                warnings.simplefilter("always", AudioClipWarning)
+                track = self.tracks.add(accept_upload(name, content, self.folder / "uploads"))
         except UploadError as e:
             self.upload_message = f"Upload refused: {e}"
             self.gui.music_note.content = f"**Upload refused:** {md_text(e)}"
@@ -213,7 +219,9 @@ class Studio:
             return None
         self.gui.track.options = self.tracks.labels()
         self.upload_message = f"Uploaded {track.name} ({len(track.samples()) / SR:.1f} s)."
-        self.gui.music_note.content = f"Uploaded **{md_text(track.name)}** ({len(track.samples()) / SR:.1f} s)."
+        note = audio_notes([w.message for w in caught])
+        self.gui.music_note.content = f"Uploaded **{md_text(track.name)}** ({len(track.samples()) / SR:.1f} s)." + (
+            f"  \n{note}" if note else "")
         self.play_track(track)
         return track
 
@@ -329,6 +337,9 @@ class Studio:
         self.recorder.add(frame, self._music_time)
         self.robot.push(frame)
         self.ticks.add(music_frame, float(frame.tick_ms))
+        tracker = getattr(self.source, "tracker", None)  # the engine's; a played-back take has none
+        if tracker is not None:
+            self.tempo.add(float(tracker.state.bpm), tracker.song_start)
         self._hist.append((self._music_time, max(level, -60.0), 0.0 if silent else frame.beat_phase, frame.tick_ms))
 
     def _share_engine_priority(self) -> None:
@@ -393,7 +404,23 @@ class Studio:
             latency_frames=getattr(self.source, "latency_frames", round(lat * FPS)),
             sound_delay_s=float(getattr(self.output, "delay_s", lat)) if self.output.available else None,
             priority=str(getattr(self.source, "priority", "") or ""), muted=bool(self.source.controls.muted),
-            level_db=self._level, music_time_s=self._music_time, events=self.events)
+            level_db=self._level, music_time_s=self._music_time, events=self.events, **self._song_readout(f))
+
+    def _song_readout(self, f: Any) -> dict[str, Any]:
+        """Where in the song playing the shown frame is, its length, and the tempo readout."""
+        track, events = self.current, getattr(self.program, "events", None)
+        length = None
+        if track is not None and self.mic is None:
+            try:
+                length = len(track.samples()) / SR
+            except Exception:
+                length = None
+        pos = song_position(self._music_time, events() if callable(events) else [], length)
+        tracker = getattr(self.source, "tracker", None)
+        tempo = self.tempo.read() if tracker is not None else None
+        if tracker is None and f is not None and getattr(f, "tempo_bpm", 0) > 0:  # a played-back take's own
+            tempo = TempoReading(float(f.tempo_bpm), True, float(f.tempo_bpm), float(f.tempo_bpm))
+        return {"song_s": pos, "song_len_s": length, "tempo": tempo}
 
     def _refresh_panel(self) -> None:
         g = self.gui

@@ -12,6 +12,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from core.audio.io import AudioClipWarning
 from core.timebase import FPS
 from studio.gui import md_text
 
@@ -58,16 +59,108 @@ class TickStats:
                 "window_over": int((r > BUDGET_MS).sum())}
 
 
-def _music_line(frame: Any, music_time_s: float, level_db: float, muted: bool) -> str:
+@dataclass(frozen=True)
+class TempoReading:
+    """What the tempo readout says: ``bpm`` (steadied), whether it is ``sure``, and the range
+    of what the tracker read over the window (``low``, ``high``) for when it is not."""
+
+    bpm: float
+    sure: bool
+    low: float
+    high: float
+
+
+class TempoReadout:
+    """The tempo the page shows: the causal beat tracker's running tempo, the one beat lock
+    times the dance on (``core.audio.beat_tracker.BeatState.bpm``), steadied, and marked unsure
+    when the tracker has not held one tempo.
+
+    The tracker reads a tempo on a grid of whole frames (92 bpm falls between 90 and 94.7) and
+    now and then moves to another metrical level for seconds (120 to 82 and back on a steady
+    house track): shown as it comes, the number jumps. Here the value is the mean, over the last
+    ``steady_s``, of the readings near their median (so a grid flicker averages out, a level
+    jump does not mix in), and it is *sure* only while at least ``share`` of the readings of the
+    last ``window_s`` lie within ``tol`` of it. The first ``settle_s`` of a song (the tracker
+    starts from its 120-bpm prior) never count. ``add`` is cheap (called from the engine thread
+    with each frame); ``read`` does the work (the panel, a few times a second)."""
+
+    def __init__(self, steady_s: float = 2.0, window_s: float = 20.0, settle_s: float = 3.0, share: float = 0.9,
+                 tol: float = 0.05) -> None:
+        self.steady = max(1, int(round(steady_s * FPS)))
+        self.window = max(self.steady, int(round(window_s * FPS)))
+        self.settle = int(round(settle_s * FPS))
+        self.share, self.tol = float(share), float(tol)
+        self._bpm: collections.deque[float] = collections.deque(maxlen=self.window)
+        self._song: Any = object()
+        self._heard = 0  # frames of the song now playing
+
+    def add(self, bpm: float, song_start: int | None = None) -> None:
+        """One frame's tracker tempo; ``song_start`` (the tracker's own) changing means a new song."""
+        if song_start != self._song:
+            self._song = song_start
+            self._bpm.clear()
+            self._heard = 0
+        self._heard += 1
+        if self._heard > self.settle and bpm > 0:
+            self._bpm.append(float(bpm))
+
+    def read(self) -> TempoReading | None:
+        """The reading now, or None while too little of the song has been heard."""
+        v = np.asarray(self._bpm, np.float64)
+        if len(v) < self.steady:
+            return None
+        recent = v[-self.steady:]
+        centre = float(np.median(recent))
+        near = np.abs(recent / centre - 1.0) <= 0.06
+        if not near.any():  # the median fell between two levels: the newest reading's level
+            near = np.abs(recent / recent[-1] - 1.0) <= 0.06
+        bpm = float(recent[near].mean())
+        sure = bool(np.mean(np.abs(v / bpm - 1.0) <= self.tol) >= self.share)
+        return TempoReading(bpm, sure, float(np.percentile(v, 5)), float(np.percentile(v, 95)))
+
+
+def tempo_text(reading: TempoReading | None) -> str:
+    """The tempo in words, in a text of one length whatever it says (the panel must not jump)."""
+    if reading is None:
+        return "tempo: listening…"
+    if reading.sure:
+        return f"about {reading.bpm:3.0f} beats per minute"
+    return f"tempo unsure ({reading.low:3.0f}–{reading.high:3.0f} bpm)"
+
+
+def song_position(music_time_s: float, events: Iterable[Any], length_s: float | None) -> float | None:
+    """Where in the song now playing the music time ``music_time_s`` (s, on the timeline) is:
+    seconds since the last switch (``core.audio.program.ProgramEvent`` of kind "switch") at or
+    before it, wrapped by the song's ``length_s`` (tracks loop); None before any switch."""
+    start = None
+    for e in events:
+        if e.kind == "switch" and e.seconds <= music_time_s + 1e-9:
+            start = e.seconds if start is None or e.seconds >= start else start
+    if start is None:
+        return None
+    pos = max(0.0, music_time_s - start)
+    return pos % length_s if length_s else pos
+
+
+def clock_text(seconds: float | None) -> str:
+    """m:ss, as a player shows a position ("–:––" when unknown)."""
+    if seconds is None or not np.isfinite(seconds):
+        return "–:––"
+    s = int(seconds)
+    return f"{s // 60}:{s % 60:02d}"
+
+
+def _music_line(song_s: float | None, song_len_s: float | None, level_db: float, muted: bool,
+                tempo: TempoReading | None) -> str:
+    where = clock_text(song_s) + (f" of {clock_text(song_len_s)}" if song_len_s else "")
     if muted:
         music = "muted: the model hears silence"
     elif level_db < SILENCE_DB:
         music = "silence"
     else:
         word = "loud" if level_db > -12 else ("medium" if level_db > -24 else "quiet")
-        bpm = f" · about {frame.tempo_bpm:.0f} beats per minute" if frame.tempo_bpm > 0 else ""
-        music = f"{word} ({level_db:.0f} dB; 0 dB is full scale){bpm}"
-    return f"**Music** {music_time_s:.1f} s · {music}"
+        music = f"{word} ({level_db:3.0f} dB; 0 dB is full scale) · {tempo_text(tempo)}"
+    return f"**Music** {where} · {music}"
 
 
 def _robot_line(metrics: dict[str, float]) -> str | None:
@@ -76,6 +169,9 @@ def _robot_line(metrics: dict[str, float]) -> str | None:
         bits.append(f"retarget {metrics['ik_ms_p50']:.1f} ms per frame")
     if metrics.get("sim_rtf"):
         bits.append(f"simulation {metrics['sim_rtf']:.1f}× real time")
+    if metrics.get("physics"):
+        bits.append(f"{metrics.get('falls', 0):.0f} falls · joints {metrics.get('tracking_error_rad', 0.0):.3f} rad "
+                    f"off the reference · {metrics.get('root_distance_m_mean', 0.0):.2f} m from the avatar's path (means)")
     if "sim_delay_s" in metrics:
         bits.append(f"{metrics['sim_delay_s'] * 1e3:.0f} ms behind the avatar")
     if metrics.get("frames_dropped"):
@@ -85,12 +181,15 @@ def _robot_line(metrics: dict[str, float]) -> str | None:
 
 def readout_lines(frame: Any, *, fps: float, metrics: dict[str, float], ticks: TickStats, latency_s: float,
                   latency_frames: int, sound_delay_s: float | None, priority: str, muted: bool, level_db: float,
-                  music_time_s: float, events: Iterable[tuple[float, str]]) -> list[str]:
+                  music_time_s: float, events: Iterable[tuple[float, str]], song_s: float | None = None,
+                  song_len_s: float | None = None, tempo: TempoReading | None = None) -> list[str]:
     """The numbers under Readouts, in plain words with units.
 
     ``frame`` is the newest engine frame (None before the first); ``sound_delay_s`` is None
     where there is no sound output; ``priority`` is the engine thread's scheduling as the
-    engine reports it ("" where unknown); ``events`` are (music time s, label), oldest first.
+    engine reports it ("" where unknown); ``events`` are (music time s, label), oldest first;
+    ``song_s`` is the position in the song playing (``song_position``; None: the timeline's
+    ``music_time_s`` is shown), ``song_len_s`` its length, ``tempo`` the ``TempoReadout``'s reading.
     """
     t = ticks.summary()
     share = 100.0 * ticks.over / ticks.n if ticks.n else 0.0
@@ -109,7 +208,7 @@ def readout_lines(frame: Any, *, fps: float, metrics: dict[str, float], ticks: T
         lines.append("**Engine thread** " + ("real-time priority (audio-style scheduling)" if priority.startswith("real-time")
                                              else "normal priority (" + md_text(priority.partition("(")[2].rstrip(")") or priority) + ")"))
     if frame is not None:
-        lines.append(_music_line(frame, music_time_s, level_db, muted))
+        lines.append(_music_line(music_time_s if song_s is None else song_s, song_len_s, level_db, muted, tempo))
     robot = _robot_line(metrics) if metrics else None
     if robot:
         lines.append(robot)
@@ -125,6 +224,15 @@ def status_line(kind: str, music: str, paused: bool, muted: bool, recording: boo
     state = "⏸ paused" if paused else ("🔇 muted" if muted else "▶ playing")
     rec = " · ⏺ recording" if recording else ""
     return f"**DiscoForcing Studio** · {what} · {state} **{music}**{rec}"
+
+
+def audio_notes(warned: Iterable[Any]) -> str:
+    """What the page says, as a note and not an error, about warnings raised while decoding a
+    file (``core.audio.io.AudioClipWarning``: the file plays as it is); "" for none."""
+    if any(isinstance(w, AudioClipWarning) for w in warned):
+        return ("Note: this file is clipped (samples at full scale, as in a loud master); it plays as it is, "
+                "and the dance follows it.")
+    return ""
 
 
 def error_text(errors: list[str]) -> str:
