@@ -21,11 +21,14 @@ late. It is measured on one track and again after a track switch.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 
@@ -201,14 +204,36 @@ def measure(seconds: float = 12.0, folder: Path | None = None, track: int = 0, s
     return res
 
 
+@contextlib.contextmanager
+def stdout_to_stderr() -> Iterator[None]:
+    """Everything written to standard output inside the block goes to standard error instead:
+    Python's own prints (viser's banner) and those of child processes (the PulseAudio tools,
+    the browser), which write to file descriptor 1 directly. What is printed after the block is
+    the only thing on stdout, so ``--json`` output parses."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        os.dup2(2, 1)
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m studio.avsync", description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=12.0, help="seconds on each track")
-    ap.add_argument("--json", action="store_true", help="(kept for symmetry: the output is always JSON)")
+    ap.add_argument("--json", action="store_true",
+                    help="(kept for symmetry: the output is always JSON, alone on stdout; logs go to stderr)")
     ap.add_argument("--no-device-compensation", action="store_true",
                     help="do not take the sound device's own buffering off the delay (the old behaviour)")
     a = ap.parse_args(argv)
-    res = measure(a.seconds, compensate_device=not a.no_device_compensation)
+    if a.seconds <= 0:
+        ap.error(f"--seconds {a.seconds}: must be positive")
+    with stdout_to_stderr():
+        res = measure(a.seconds, compensate_device=not a.no_device_compensation)
     res["device_compensation"] = not a.no_device_compensation
     print(json.dumps(res, indent=1))
     return 0
