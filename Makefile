@@ -19,8 +19,11 @@ $(BIN)/.installed: pyproject.toml
 
 install: $(BIN)/.installed
 
+# make studio HOST=0.0.0.0 PORT=9000: where the studio listens (default this machine only, 8080)
+HOST ?= 127.0.0.1
+PORT ?= 8080
 studio: $(BIN)/.installed
-	$(BIN)/discoforcing studio
+	$(BIN)/discoforcing studio --host $(HOST) --port $(PORT)
 
 # Debian packages for the browser tests (chromium), sound (libportaudio2) and the microphone
 # test's PulseAudio null sink; one apt-get call, only for what is missing.
