@@ -83,7 +83,8 @@ class BeatTracker:
 
     def __init__(self, lag: int = 10, tightness: float = 100.0, low_weight: float = 0.0, top_db: float | None = 80.0,
                  offset: int = 1, min_new_s: float = 1.0,
-                 refine: bool = False, settle: int = 0, rescore: bool = True, comb: int = 3) -> None:
+                 refine: bool = False, settle: int = 0, rescore: bool = True, comb: int = 3,
+                 fresh_start: bool = False) -> None:
         if lag < 0:
             raise ValueError(f"lag must be >= 0 frames, got {lag}")
         self.lag = int(lag)
@@ -104,6 +105,9 @@ class BeatTracker:
         # (divided by the window's own, so a short window does not favour fast tempi) at
         # 1..comb beat periods, not at one
         self.comb = max(0, int(comb))
+        # fresh_start: the stream's start is a new song too (its tempo read from what has been
+        # heard, not from an 8-s window still mostly zeros, which holds 120 bpm for seconds)
+        self.fresh_start = bool(fresh_start)
         self.t = _tables()
         self._hann = np.hanning(HISTORY)
         self._prior = np.exp(self.t.log_prior)
@@ -131,6 +135,8 @@ class BeatTracker:
         self._old_beats: list[int] = []  # the previous song's beats, for frames before _song_start
         self._estimates: list[float] = []  # the new song's last tempo estimates (settle)
         self._state = BeatState(-self.lag - 1, 0.0, False, 120.0, self._period, 0.0, -120.0)
+        if self.fresh_start:
+            self.new_song()
 
     def new_song(self) -> None:
         """The next frame ``step`` gets starts a new song (a track switch, an upload, the
@@ -407,21 +413,27 @@ def track_channels(audio: np.ndarray, refine: bool = False) -> np.ndarray:
     return out
 
 
-def causal_beat_times(audio: np.ndarray, lag: int) -> np.ndarray:
+def causal_beat_times(audio: np.ndarray, lag: int, new_song_at: tuple[int, ...] = (),
+                      params: dict | None = None) -> np.ndarray:
     """(B,) s: the beats the tracker gives the frames a stream shows ``lag`` frames behind the
     audio head (beat lock's beats, ``core.engine``), for a stream from the audio's start. A beat
     falls where the shown frame's phase wraps, at the time its phase and period there put it
     (the DP's beat frame: whole frames, so a beat of 10.5 frames alternates 10 and 11). For
     training labels that agree with what the live stream will hear
-    (``annotate(..., dance_beats="tracker")``); librosa's offline beats stay the reference."""
+    (``annotate(..., dance_beats="tracker")``); librosa's offline beats stay the reference.
+    ``new_song_at``: frames where a new song starts (the engine's ``new_song`` on a switch);
+    ``params``: ``BeatTracker`` arguments other than the lag (a variant under study)."""
     if lag < 0:
         raise ValueError(f"lag must be >= 0 frames, got {lag}")
     a = np.asarray(audio, dtype=np.float64).ravel()
     T = len(a) // HOP
-    tr = BeatTracker(lag=lag)
+    tr = BeatTracker(lag=lag, **(params or {}))
+    switches = set(int(f) for f in new_song_at)
     ph = np.full(T, np.nan)
     per = np.full(T, np.nan)
     for t in range(T):
+        if t in switches:
+            tr.new_song()
         tr.step(a[t * HOP:(t + 1) * HOP])
         if t - lag >= 0:
             ph[t - lag], per[t - lag] = tr.phase_at(t - lag)

@@ -25,7 +25,13 @@
   the held-out recorded songs (``core.eval.recorded``; 30 s from the middle of each): BAS against each
   song's own librosa beats and against another song's (chance), the gain, hit depth, stop-on-beat, per
   tempo band and per package, the corpus dancer on the same excerpts; with ``--synth``, the music probe
-  (VQ-PAE vs librosa) on the recorded songs against the synthesized test split.
+  (VQ-PAE vs librosa) on the recorded songs against the synthesized test split. ``--data`` may also be a
+  ``data fetch-music`` cache: then ``--split`` is a recorded split of its packages (train, validation, test).
+- ``eval tracker --data MUSIC_CACHE --split validation|test --out DIR [--trackers discoforcing,librosa_causal,
+  aubio,librosa_offline] [--aubio-python PY] [--variants NAME,...] [--max-clips N] [--json]``: the causal beat
+  tracker scored as beat trackers are (``core.eval.tracker_score``): F-measure (+-70 ms), CMLt, AMLt against
+  librosa's offline beats, time to lock after a start and after a switch, beside library trackers; writes
+  DIR/tracker.json and DIR/tracker.md.
 
 Parser layout: an optional first positional ``action`` in {run, protocol, report}, default ``run``, so
 ``discoforcing eval --pred A --gt B`` and ``discoforcing eval run --pred A --gt B`` are the same.
@@ -34,7 +40,7 @@ from __future__ import annotations
 
 import argparse
 
-ACTIONS = ("run", "protocol", "report", "energy", "human", "recorded")
+ACTIONS = ("run", "protocol", "report", "energy", "human", "recorded", "tracker")
 
 
 def register(subparsers) -> None:
@@ -117,6 +123,13 @@ def register(subparsers) -> None:
     r.add_argument("--no-stream", action="store_true", help="[recorded] only the music probe (needs --synth)")
     r.add_argument("--probe-train-songs", type=int, default=None,
                    help="[recorded] fit the probe also on at most N recorded train songs (0: leave that fit out)")
+    t = p.add_argument_group("tracker")
+    t.add_argument("--trackers", default="discoforcing,librosa_causal,librosa_offline",
+                   help="[tracker] comma-separated rows: discoforcing, librosa_causal, aubio, librosa_offline")
+    t.add_argument("--aubio-python", default=None,
+                   help="[tracker] an interpreter with aubio installed (GPL-3; not a dependency), for the aubio row")
+    t.add_argument("--variants", default="",
+                   help="[tracker] comma-separated variants of the project's tracker (core.eval.tracker_score.VARIANTS)")
     p.set_defaults(func=handler)
 
 
@@ -215,6 +228,15 @@ def handler(args: argparse.Namespace) -> int:
     if args.action == "human":
         _need(args, ("ref",), "human")
         return _human(args)
+    if args.action == "tracker":
+        _need(args, ("data", "out"), "tracker")
+        from core.eval.tracker_score import write_tracker_table
+
+        res = write_tracker_table(args.data, args.split, args.out, [t for t in args.trackers.split(",") if t],
+                                  [v for v in args.variants.split(",") if v], args.aubio_python, args.max_clips,
+                                  verbose=not args.json)
+        emit({k: r["overall"] for k, r in res["rows"].items()}, args.json)
+        return 0
     if args.action == "recorded":
         _need(args, ("data",), "recorded")
         import json
