@@ -53,6 +53,12 @@ from core.timebase import FPS
 
 HISTORY = 8 * FPS  # frames of onset envelope and DP state kept
 BPM_MIN, BPM_MAX = 60.0, 200.0
+# Quiet is not silent: a frame counts as silent only this far below the song's own level (its
+# loudest recent hop, decaying 0.3 dB/s), as the importer's silences are 40 dB below the song's
+# peak; a soft passage or a quiet recording keeps dancing.
+SILENCE_REL_DB = 40.0
+SILENCE_FLOOR_DB = -70.0  # RMS dBFS below which a frame is silent whatever the song's level (a new song that opens silent)
+LEVEL_DECAY_DB = 0.01  # per frame: 0.3 dB/s
 
 
 @dataclass(frozen=True)
@@ -123,6 +129,8 @@ class BeatTracker:
         self._cum = np.zeros(HISTORY)  # DP cumulative score
         self._link = np.full(HISTORY, -1, dtype=np.int64)  # absolute frame of the previous beat
         self._loud = np.full(HISTORY, -120.0)  # RMS dBFS per frame, newest last
+        self._level_now = -120.0
+        self._level = np.full(HISTORY, -120.0)  # the song's level per frame (decaying peak of _loud)
         self._beats: list[int] = []  # the last backtrace
         self._ac_smooth: np.ndarray | None = None
         self._fresh = False  # the tempo window is a new song's, shorter than HISTORY
@@ -152,6 +160,7 @@ class BeatTracker:
         self._link[:] = -1
         self._beats = []
         self._ref_db = -100.0
+        self._level_now = -120.0  # a new song's level is its own, not the last song's
         self._estimates = []
 
     # ----------------------------------------------------------------- per frame
@@ -188,6 +197,9 @@ class BeatTracker:
         self._env_full[-1] = full
         self._loud[:-1] = self._loud[1:]
         self._loud[-1] = loud
+        self._level_now = max(self._level_now - LEVEL_DECAY_DB, loud)
+        self._level[:-1] = self._level[1:]
+        self._level[-1] = self._level_now
         if self.frame % 4 == 0:
             period = self._adopt(self._tempo_period())
             moved = abs(period / self._period - 1.0) > 0.02
@@ -357,12 +369,20 @@ class BeatTracker:
         period = float(max(1.0, b1 - b0))
         return float(((frame - b0) / period) % 1.0), period
 
-    def silent(self, frame: int, n: int, db: float) -> bool:
-        """Whether frames ``frame .. frame + n`` (those heard so far) are all below ``db``."""
+    def silent(self, frame: int, n: int, db: float, relative_db: float | None = SILENCE_REL_DB) -> bool:
+        """Whether frames ``frame .. frame + n`` (those heard so far) are all below ``db`` (RMS
+        dBFS) and, with ``relative_db``, also ``relative_db`` below the song's own level as it
+        was at each frame: so a soft passage of a loud song, or a whole song recorded quietly,
+        is not silence; digital silence and a mute are (below ``SILENCE_FLOOR_DB`` a frame is
+        silent whatever the level, so a song that opens silent after a switch is)."""
         lo = HISTORY - 1 - (self.frame - frame)
         if lo < 0 or lo >= HISTORY:
             return False
-        return bool(np.all(self._loud[lo:lo + n + 1] < db))
+        loud = self._loud[lo:lo + n + 1]
+        below = loud < db
+        if relative_db is not None:
+            below &= (loud < self._level[lo:lo + n + 1] - float(relative_db)) | (loud < SILENCE_FLOOR_DB)
+        return bool(np.all(below))
 
     def _read(self, loud: float) -> BeatState:
         shown = self.frame - self.lag

@@ -211,6 +211,29 @@ def _bas(joints: np.ndarray, beats: np.ndarray) -> float | None:
         return None
 
 
+STILL_MUSIC_DB, STILL_SHARE = -40.0, 0.15
+
+
+def still_in_music(joints: np.ndarray, audio: np.ndarray, music_db: float = STILL_MUSIC_DB,
+                   share: float = STILL_SHARE) -> int:
+    """One-second windows (half a second apart) whose music is above ``music_db`` RMS dBFS and
+    in which the body's mean joint speed falls below ``share`` of its median over the clip:
+    the body standing still while music plays (quiet is not silent)."""
+    from core.data.quality import joint_speed
+
+    v = joint_speed(np.asarray(joints, np.float64))
+    med = float(np.median(v)) if len(v) else 0.0
+    a = np.asarray(audio, np.float64)
+    n = min(len(v), len(a) // HOP)
+    count = 0
+    for s0 in range(0, n - FPS + 1, FPS // 2):
+        seg = a[s0 * HOP:(s0 + FPS) * HOP]
+        db = 20.0 * np.log10(np.sqrt(np.mean(seg ** 2)) + 1e-9)
+        if db > music_db and float(v[s0:s0 + FPS].mean()) < share * med:
+            count += 1
+    return count
+
+
 def score_motion(joints: Sequence[np.ndarray], excerpts: Sequence[Excerpt]) -> dict[str, Any]:
     """BAS against each excerpt's own beats and against the next excerpt's beats (chance), the
     gain, hit depth and stop timing: overall, per tempo band and per package, and per song."""
@@ -226,6 +249,7 @@ def score_motion(joints: Sequence[np.ndarray], excerpts: Sequence[Excerpt]) -> d
         rows.append({"id": ex.id, "package": ex.package, "genre": ex.genre, "bpm": round(ex.bpm, 2),
                      "band": tempo_band(ex.bpm),
                      "bas": _bas(j, ex.beats), "bas_chance": _bas(j, other.beats), "chance_from": other.id,
+                     "still_in_music": still_in_music(j, ex.audio),
                      "_prof": prof, "_cnt": cnt, "_off": off, "_dep": dep})
 
     def pool(rs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -237,6 +261,7 @@ def score_motion(joints: Sequence[np.ndarray], excerpts: Sequence[Excerpt]) -> d
         return {"songs": len(rs), "bas": _r(np.mean(own)) if own else None, "bas_chance": _r(np.mean(ch)) if ch else None,
                 "gain": _r(np.mean(own) - np.mean(ch)) if own else None,
                 "hit_depth": _r(M.hit_depth(tot / n)) if n else None,
+                "songs_still_in_music": sum(1 for r in rs if r["still_in_music"]),
                 **{k: (_r(v) if v is not None else None) for k, v in st.items()}}
 
     by_band = {b: pool([r for r in rows if r["band"] == b]) for b, _, _ in TEMPO_BANDS if any(r["band"] == b for r in rows)}
