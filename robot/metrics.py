@@ -30,6 +30,9 @@ Definitions (all honest about what they measure):
   i.e. the share of the weight the harness carried on average. ``harness_moment_nm_mean``:
   mean magnitude of the weld's moment on the pelvis (balance help: the centre of mass
   outside the support, a tilt the feet cannot hold).
+- ``root_distance_m_mean`` / ``_max`` (physics): horizontal distance between the robot's pelvis
+  and the tracked reference's, per 50 Hz sample (after a fall reset too): how far off the
+  avatar's path the robot dances.
 - ``falls``: see ``robot.sim`` (the pelvis dropping below ``FALL_HEIGHT_FRACTION`` of the
   reference pelvis height, or the torso tilting past 60 degrees); ``instabilities``: resets
   after NaN / huge accelerations / MuJoCo warnings.
@@ -74,11 +77,14 @@ class RobotMetrics:
     reference_self_collisions: int = 0
     self_collision_pairs: dict[str, int] = field(default_factory=dict)
     events: list[str] = field(default_factory=list)
+    root_dist_sum: float = 0.0
+    root_dist_max: float = 0.0
+    root_samples: int = 0
 
     def control(self, q: np.ndarray, q_ref: np.ndarray, tau_asked: np.ndarray, tau_limit: np.ndarray) -> None:
         """One 200 Hz control step (physics)."""
         self.n_control += 1
-        self.track_err_sum += float(np.mean(np.abs(q - q_ref)))
+        self.track_err_sum += float(np.abs(q - q_ref).sum()) / len(q)
         self.sat_count += int(np.count_nonzero(np.abs(tau_asked) >= tau_limit))
         self.sat_total += len(tau_limit)
 
@@ -119,6 +125,12 @@ class RobotMetrics:
             self.reference_self_collisions += len(reference_contacts)
         self.penetration_max_m = max(self.penetration_max_m, -lowest)
 
+    def root(self, distance_m: float) -> None:
+        """One 50 Hz sample (physics) of the horizontal pelvis distance to the reference's."""
+        self.root_dist_sum += distance_m
+        self.root_dist_max = max(self.root_dist_max, distance_m)
+        self.root_samples += 1
+
     def break_continuity(self) -> None:
         """After a reset the next sample starts a new track (no slip across the jump)."""
         self._feet_prev = None
@@ -143,6 +155,8 @@ class RobotMetrics:
             "harness_weight_share": (self.harness_lift_sum / self.harness_steps / self.weight_n
                                      if self.harness_steps and self.weight_n else 0.0),
             "harness_moment_nm_mean": self.harness_moment_sum / self.harness_steps if self.harness_steps else 0.0,
+            "root_distance_m_mean": self.root_dist_sum / self.root_samples if self.root_samples else 0.0,
+            "root_distance_m_max": float(self.root_dist_max),
             "falls": int(self.falls),
             "instabilities": int(self.instabilities),
             "seconds": float(seconds),

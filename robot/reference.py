@@ -161,8 +161,11 @@ class ReferencePlayer:
         return False
 
     def _run(self) -> None:
-        from robot.visual import body_poses_yup
+        from robot.model import load_model
+        from robot.visual import G1Poser, body_poses_yup
 
+        # a policy with its own model (robot.twist2): pose the viewer's G1 from the qpos
+        poser = None if self.sim.model.nbody == load_model().nbody else G1Poser()
         while True:
             with self._want:
                 while not self._stop and (self._next > self._target or self._mode == "off"):
@@ -175,7 +178,7 @@ class ReferencePlayer:
                 k = self._next
             try:
                 self.sim.step(self.reference[k])
-                poses = body_poses_yup(self.sim.data)
+                poses = body_poses_yup(self.sim.data) if poser is None else poser.poses_yup(self.sim.data.qpos)
                 with self._lock:
                     self._qpos = self.sim.data.qpos.copy()
                     self._poses = poses

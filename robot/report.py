@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from core.data.index import CorpusClip, corpus_clips
+from robot.controllers import DEFAULT_CONTROLLER, Controller
 
 UNAIDED_WEIGHT_SHARE = 0.15
 UNAIDED_MOMENT_NM = 15.0
@@ -45,7 +46,7 @@ AGG: tuple[tuple[str, str], ...] = (
     ("tracking_error_rad", "mean"), ("limit_hits", "sum"), ("foot_slip_m_per_s", "mean"),
     ("ref_foot_slip_m_per_s", "mean"), ("self_collisions", "sum"), ("reference_self_collisions", "sum"),
     ("pelvis_err_m", "mean"), ("feet_err_m", "mean"), ("wrist_err_m", "mean"), ("ref_penetration_max_m", "max"),
-    ("sim_cpu_rtf", "mean"),
+    ("sim_cpu_rtf", "mean"), ("root_distance_m_mean", "mean"), ("root_distance_m_max", "max"),
 )
 
 
@@ -55,8 +56,9 @@ def _clips(data_dir: Path, split: str) -> list[CorpusClip]:
     return corpus_clips(data_dir, splits, require_audio=False)
 
 
-def run_clip(motion, compare_pd: bool = False) -> tuple[dict[str, Any], dict[str, Any]]:
-    """All figures for one motion, and traces for the figure (reference, robot, harness lift)."""
+def run_clip(motion, compare_pd: bool = False, controller: Controller = DEFAULT_CONTROLLER) -> tuple[dict[str, Any], dict[str, Any]]:
+    """All figures for one motion, and traces for the figure (reference, robot, harness lift);
+    physics with ``controller`` (tracker and harness)."""
     from robot.resample import resample_offline
     from robot.run import retarget_motion, simulate_reference
     from robot.sim import POLICIES, REF_HZ
@@ -65,7 +67,7 @@ def run_clip(motion, compare_pd: bool = False) -> tuple[dict[str, Any], dict[str
     ref = resample_offline(q30, int(motion.fps), REF_HZ)
     _, kin, _, _ = simulate_reference(ref, "kinematic")
     c0 = time.thread_time()
-    qpos, phys, log, traces = simulate_reference(ref, "physics")
+    qpos, phys, log, traces = simulate_reference(ref, "physics", harness=controller.harness, policy=controller.make())
     cpu = time.thread_time() - c0
     fig = {k: stats[k] for k in ("pelvis_err_m", "feet_err_m", "wrist_err_m", "unreachable_frames", "ik_ms_p50")}
     fig.update({k: v for k, v in phys.items() if k not in ("mode", "harness", "self_collision_pairs")})
@@ -101,8 +103,13 @@ def aggregate(figs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def robot_report(data_dir: str | Path, split: str = "test", out_dir: str | Path = "docs/robot",
-                 max_clips: int | None = None, compare_pd: bool = False, png: bool = True) -> dict[str, Any]:
-    """Run the corpus split, write ``report.json``, ``README.md`` and the PNG; return the report."""
+                 max_clips: int | None = None, compare_pd: bool = False, png: bool = True,
+                 controllers: tuple[Controller, ...] = (DEFAULT_CONTROLLER,)) -> dict[str, Any]:
+    """Run the corpus split, write ``report.json``, ``README.md`` and the PNG; return the report.
+    Each of ``controllers`` gives its own rows; the default tracker's keep the bare style name,
+    another's are ``"<style> (<tracker>, [no] harness)"``."""
+    if not controllers:
+        raise ValueError("robot_report: give at least one controller")
     from core.motion.io import load_motion
 
     data_dir, out_dir = Path(data_dir), Path(out_dir)
@@ -115,13 +122,17 @@ def robot_report(data_dir: str | Path, split: str = "test", out_dir: str | Path 
         if max_clips is not None and len(per_style.get(style, [])) >= max_clips:
             continue
         motion = load_motion(c.motion)
-        fig, tr = run_clip(motion, compare_pd=compare_pd)
-        fig["id"] = c.id
-        fig["split"] = c.split
-        per_style.setdefault(style, []).append(fig)
-        traces.setdefault(style, (motion, tr))
+        for ctl in controllers:
+            key = style if ctl == DEFAULT_CONTROLLER else f"{style} ({ctl.label})"
+            fig, tr = run_clip(motion, compare_pd=compare_pd, controller=ctl)
+            fig["id"] = c.id
+            fig["split"] = c.split
+            fig["controller"] = ctl.label
+            per_style.setdefault(key, []).append(fig)
+            traces.setdefault(key, (motion, tr))
     styles = {s: aggregate(f) for s, f in sorted(per_style.items())}
-    report = {"data": str(data_dir), "split": split, "clips": sum(len(f) for f in per_style.values()),
+    report = {"data": str(data_dir), "split": split, "clips": sum(len(f) for f in per_style.values()) // len(controllers),
+              "controllers": [c.label for c in controllers],
               "elapsed_s": time.perf_counter() - t0, "out": str(out_dir),
               "thresholds": {"weight_share": UNAIDED_WEIGHT_SHARE, "moment_nm": UNAIDED_MOMENT_NM,
                              "saturation": UNAIDED_SATURATION, "retarget_m": RETARGET_TARGET_M},
@@ -138,14 +149,14 @@ def robot_report(data_dir: str | Path, split: str = "test", out_dir: str | Path 
 def markdown_table(styles: dict[str, dict[str, Any]]) -> str:
     """The per-style table (Markdown)."""
     head = ("| style | clips | s | falls | torque sat. | harness mean abs force N | harness weight share | harness moment Nm "
-            "| tracking rad | limit hits | foot slip m/s (ref) | self-coll. (ref) | pelvis / feet / wrists err cm "
+            "| tracking rad | root dist. m | limit hits | foot slip m/s (ref) | self-coll. (ref) | pelvis / feet / wrists err cm "
             "| penetration mm | plausible unaided |")
     rows = [head, "|" + "|".join(["---"] * (head.count("|") - 1)) + "|"]
     for s, a in styles.items():
         rows.append(
             f"| {s} | {a['clips']} | {a['seconds']:.0f} | {a['falls']:.0f} | {100 * a['torque_saturation']:.2f}% "
             f"| {a['harness_force_n_mean']:.0f} | {100 * a['harness_weight_share']:.0f}% | {a['harness_moment_nm_mean']:.1f} "
-            f"| {a['tracking_error_rad']:.3f} | {a['limit_hits']:.0f} "
+            f"| {a['tracking_error_rad']:.3f} | {a.get('root_distance_m_mean', 0.0):.2f} | {a['limit_hits']:.0f} "
             f"| {a['foot_slip_m_per_s']:.2f} ({a['ref_foot_slip_m_per_s']:.2f}) "
             f"| {a['self_collisions']:.0f} ({a['reference_self_collisions']:.0f}) "
             f"| {100 * a['pelvis_err_m']:.1f} / {100 * a['feet_err_m']:.1f} / {100 * a['wrist_err_m']:.1f} "

@@ -17,11 +17,11 @@ from typing import Any
 import numpy as np
 
 from core.motion.io import Motion
-from robot.model import JOINT_NAMES
+from robot.model import JOINT_NAMES, load_model
 from robot.resample import StreamingResampler, resample_offline
 from robot.retarget import RetargetConfig, Retargeter
-from robot.sim import MODES, POLICIES, REF_HZ, G1Sim, Policy
-from robot.visual import body_poses_yup
+from robot.sim import MODES, REF_HZ, G1Sim, Policy, policy_name
+from robot.visual import G1Poser, body_poses_yup
 
 
 def retarget_motion(motion: Motion, config: RetargetConfig | None = None,
@@ -95,8 +95,7 @@ def simulate_reference(ref: np.ndarray, mode: str = "physics", *, harness: bool 
             out[k - lag] = sim.data.qpos
             force[k - lag] = info.harness_force_n
             lift[k - lag] = info.harness_lift_n
-    policy_name = next((k for k, v in POLICIES.items() if type(sim.policy) is v), type(sim.policy).__name__)
-    metrics = {"mode": mode, "policy": policy_name if mode == "physics" else None, "harness": bool(harness and mode == "physics"),
+    metrics = {"mode": mode, "policy": policy_name(sim.policy) if mode == "physics" else None, "harness": bool(harness and mode == "physics"),
                "sim_delay_s": sim.delay_s, "sim_rtf": sim.rtf, **sim.metrics.summary()}
     return out, metrics, list(sim.log), {"harness_force_n": force, "harness_lift_n": lift}
 
@@ -135,6 +134,9 @@ class LiveRobot:
         self.retargeter = Retargeter(config=RetargetConfig(fps=float(fps_in)))
         self.resampler = StreamingResampler(fps_in, REF_HZ)
         self.sim = G1Sim("kinematic" if mode == "off" else mode, policy=policy, harness=harness)
+        # a policy with its own model (robot.twist2) has other body ids than the viewer's meshes:
+        # pose the product's G1 from the simulated qpos instead
+        self._poser = None if self.sim.model.nbody == load_model().nbody else G1Poser()
         self._qpos: np.ndarray | None = None
         self._poses: tuple[np.ndarray, np.ndarray] | None = None
         self._ik_ms: deque[float] = deque(maxlen=300)
@@ -248,7 +250,7 @@ class LiveRobot:
             info = self.sim.step(q50)
             self._sim_ms.append(info.ms)
             qpos = self.sim.data.qpos.copy()
-            poses = body_poses_yup(self.sim.data)
+            poses = body_poses_yup(self.sim.data) if self._poser is None else self._poser.poses_yup(qpos)
             with self._lock:
                 self._qpos = qpos
                 self._poses = poses
@@ -274,6 +276,7 @@ class LiveRobot:
             "ik_ms_p50": float(np.median(ik)),
             "sim_ms_p50": float(np.median(sm)),
             "sim_rtf": self.sim.rtf,
+            "policy": policy_name(self.sim.policy), "harness": bool(self.sim.harness),
             "frames_in": self.frames_in, "frames_done": self.frames_done,
             "frames_dropped": self.frames_dropped, "errors": self.errors,
             "last_error": self.last_error,

@@ -204,8 +204,24 @@ class InverseDynamicsPolicy:
         return Action(reference.qpos[7:], tau)
 
 
-POLICIES = {"pd": PDReferencePolicy, "pd_gravity": GravityCompPDPolicy, "id": InverseDynamicsPolicy}
+def _twist2_policy(**kw) -> Policy:
+    """The learned TWIST2 tracker (``robot.twist2``; imported on use: it needs onnxruntime)."""
+    from robot.twist2 import Twist2Policy
+
+    return Twist2Policy(**kw)
+
+
+POLICIES = {"pd": PDReferencePolicy, "pd_gravity": GravityCompPDPolicy, "id": InverseDynamicsPolicy,
+            "twist2": _twist2_policy}
 DEFAULT_POLICY = "id"
+
+
+def policy_name(policy: object) -> str:
+    """The ``POLICIES`` key of a policy object (its ``name`` attribute, else its class)."""
+    name = getattr(policy, "name", None)
+    if isinstance(name, str):
+        return name
+    return next((k for k, v in POLICIES.items() if type(policy) is v), type(policy).__name__)
 
 
 @dataclass
@@ -224,17 +240,24 @@ class G1Sim:
                  lookahead: int = 1, contact_snap: bool = True):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-        self.g1 = load_g1(harness=True) if g1 is None else g1
+        self.policy: Policy = POLICIES[DEFAULT_POLICY]() if policy is None else policy
+        # a policy trained on its own model and gains (robot.twist2) brings them: ``sim_g1``
+        if g1 is None:
+            g1 = getattr(self.policy, "sim_g1", None) or load_g1(harness=True)
+        self.g1 = g1
         self.model = self.g1.model
         self.data = mujoco.MjData(self.model)
         self.mode = mode
-        self.policy: Policy = POLICIES[DEFAULT_POLICY]() if policy is None else policy
         self.harness = harness
-        self.feedforward_velocity = feedforward_velocity
+        self.feedforward_velocity = feedforward_velocity and getattr(self.policy, "pd_velocity_feedforward", True)
+        # a policy whose PD has no feed-forward (robot.twist2) can have MuJoCo run it, all the
+        # physics steps of a 50 Hz sample in one call (used when the harness is off)
+        self.native_pd = bool(getattr(self.policy, "native_pd", False)) and not self.feedforward_velocity
         self.press_m = float(press_m)
         m = self.model
         self.substeps = int(round(1.0 / REF_HZ / m.opt.timestep))  # 4 at 200 Hz
         self._act_joint = np.array([self.g1.joint_names.index(m.joint(m.actuator_trnid[a, 0]).name) for a in range(m.nu)])
+        self._motor = None  # the torque motors' settings while the actuators are servos (``_servos``)
         self._eq_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, "harness")
         self._mocap = int(m.body_mocapid[m.body("harness").id])
         self._pelvis = m.body("pelvis").id
@@ -323,13 +346,18 @@ class G1Sim:
             d.mocap_pos[self._mocap] = ref_qpos[:3]
             d.mocap_quat[self._mocap] = ref_qpos[3:7]
 
+    _WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
+
     def _unstable(self) -> str:
         d = self.data
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)) and np.all(np.isfinite(d.qacc))):
+        # one reduction first (this runs at every physics step, up to 1 kHz): the sums are
+        # finite and qacc bounded in the normal case, and only then is nothing else to check
+        qacc_max = float(np.max(np.abs(d.qacc)))
+        if not (np.isfinite(qacc_max) and np.isfinite(d.qpos.sum()) and np.isfinite(d.qvel.sum())):
             return "non-finite state"
-        if np.max(np.abs(d.qacc)) > QACC_MAX:
-            return f"|qacc| {np.max(np.abs(d.qacc)):.3g} > {QACC_MAX:g}"
-        for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL):
+        if qacc_max > QACC_MAX:
+            return f"|qacc| {qacc_max:.3g} > {QACC_MAX:g}"
+        for w in self._WARNINGS:
             if d.warning[int(w)].number > self._warn[int(w)]:
                 return f"MuJoCo warning {w.name}"
         return ""
@@ -380,7 +408,23 @@ class G1Sim:
             qd_ref = ref_vel[6:] if self.feedforward_velocity else 0.0
             self._warn = {int(w): d.warning[int(w)].number for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)}
             fsum = lsum = 0.0
-            for _ in range(self.substeps):
+            native = self.native_pd and not self.harness and not np.any(tau_ff)
+            self._servos(native)
+            if native:
+                # the same PD law, computed by MuJoCo's servos at every physics step, all the
+                # substeps in one call; the control metrics are sampled at both ends of the
+                # 50 Hz step (a trapezoid of the per-step mean)
+                d.ctrl[:] = target[self._act_joint]
+                for k in (0, 1):
+                    if k:
+                        mujoco.mj_step(m, d, self.substeps)
+                    q, qd = d.qpos[g.qpos_adr], d.qvel[g.dof_adr]
+                    self.metrics.control(q, ref[7:], g.kp * (target - q) - g.kd * qd, g.torque_limit)
+                why = self._unstable()
+                if why:
+                    self._instability(why, ref)
+                    info.reset = "instability"
+            for _ in range(0 if native else self.substeps):
                 q = d.qpos[g.qpos_adr]
                 qd = d.qvel[g.dof_adr]
                 tau = tau_ff + g.kp * (target - q) + g.kd * (qd_ref - qd)
@@ -389,11 +433,7 @@ class G1Sim:
                 mujoco.mj_step(m, d)
                 why = self._unstable()
                 if why:
-                    self.metrics.instabilities += 1
-                    msg = f"t={d.time:.2f}s instability ({why}): reset to the reference"
-                    self.log.append(msg)
-                    self.metrics.events.append(msg)
-                    self.reset(ref)
+                    self._instability(why, ref)
                     info.reset = "instability"
                     break
                 if self.harness:
@@ -406,15 +446,62 @@ class G1Sim:
             self.sim_s += 1.0 / REF_HZ
             if not info.reset and self._fallen(ref):
                 self.metrics.falls += 1
-                msg = f"t={d.time:.2f}s fall (pelvis z {d.xpos[self._pelvis, 2]:.2f} m): reset to the reference"
+                # a policy that can stand up from its own standing pose (robot.twist2) is reset
+                # there and eases back into the dance; the others go back onto the reference
+                pose, where = self._recovery_pose(ref)
+                msg = f"t={d.time:.2f}s fall (pelvis z {d.xpos[self._pelvis, 2]:.2f} m): reset to {where}"
                 self.log.append(msg)
                 self.metrics.events.append(msg)
-                self.reset(ref)
+                self.reset(pose)
                 info.reset = "fall"
+            self.metrics.root(float(np.linalg.norm(d.qpos[:2] - ref[:2])))
         self._sample(ref_contacts)
         info.ms = (time.perf_counter() - t0) * 1e3
         self.wall_s += info.ms / 1e3
         return info
+
+    def _recovery_pose(self, ref: np.ndarray) -> tuple[np.ndarray, str]:
+        """Where a fall or an instability puts the robot: a policy that can stand up from its own
+        standing pose (``standing_pose``, robot.twist2) goes there and eases back into the dance;
+        the others go back onto the reference."""
+        stand = getattr(self.policy, "standing_pose", None)
+        return (ref, "the reference") if stand is None else (stand(ref), "standing")
+
+    def _instability(self, why: str, ref: np.ndarray) -> None:
+        self.metrics.instabilities += 1
+        pose, where = self._recovery_pose(ref)
+        msg = f"t={self.data.time:.2f}s instability ({why}): reset to {where}"
+        self.log.append(msg)
+        self.metrics.events.append(msg)
+        self.reset(pose)
+
+    def _servos(self, on: bool) -> None:
+        """``on``: the torque motors become PD servos with the model's gains (``native_pd``),
+        ``force = kp (ctrl - q) - kd qd`` clipped at the torque limit -- the law the Python loop
+        applies, evaluated by MuJoCo at every physics step; off: back to plain torque motors."""
+        m, g = self.model, self.g1
+        if on == (self._motor is not None):
+            return
+        fields = ("actuator_gaintype", "actuator_gainprm", "actuator_biastype", "actuator_biasprm",
+                  "actuator_ctrllimited", "actuator_forcelimited", "actuator_forcerange")
+        if not on:
+            for f, v in zip(fields, self._motor):
+                getattr(m, f)[:] = v
+            self._motor = None
+            return
+        self._motor = tuple(getattr(m, f).copy() for f in fields)
+        for a in range(m.nu):
+            j = self._act_joint[a]
+            m.actuator_gaintype[a] = mujoco.mjtGain.mjGAIN_FIXED
+            m.actuator_gainprm[a, :] = 0.0
+            m.actuator_gainprm[a, 0] = g.kp[j]
+            m.actuator_biastype[a] = mujoco.mjtBias.mjBIAS_AFFINE
+            m.actuator_biasprm[a, :] = 0.0
+            m.actuator_biasprm[a, 1] = -g.kp[j]
+            m.actuator_biasprm[a, 2] = -g.kd[j]
+            m.actuator_ctrllimited[a] = 0
+            m.actuator_forcelimited[a] = 1
+            m.actuator_forcerange[a] = (-g.torque_limit[j], g.torque_limit[j])
 
     @property
     def delay_s(self) -> float:

@@ -13,41 +13,76 @@ from typing import Any
 import numpy as np
 
 MODES = ("off", "kinematic", "physics")
+# physics trackers the studio offers: the learned controller on its own feet (default), and the
+# inverse-dynamics + PD tracker held by its pelvis harness as the comparison
+TRACKERS = {"twist2": "learned (TWIST2), no harness", "id": "inverse dynamics + PD, harness"}
+DEFAULT_TRACKER = "twist2"
 
 
 class RobotLink:
     """``reference``: a 50 Hz G1 reference file (an imported real dance, ``robot/<id>.npz`` of
     ``data import-g1moves``; ``reference_for(motion_path)`` finds it beside the body clip). The
     G1 then plays it directly (``robot.reference.ReferencePlayer``, no retargeting), following the
-    frames' music index, instead of retargeting the avatar."""
+    frames' music index, instead of retargeting the avatar.
 
-    def __init__(self, mode: str = "kinematic", reference: Any = None) -> None:
+    ``tracker`` (``TRACKERS``) drives physics: ``twist2`` (default, no harness) or ``id`` (with
+    the harness). When the learned controller cannot be loaded (a missing or malformed ONNX
+    file, no onnxruntime) ``note`` says why and physics falls back to kinematic playback: the
+    dance goes on."""
+
+    def __init__(self, mode: str = "kinematic", reference: Any = None, tracker: str = DEFAULT_TRACKER) -> None:
+        if tracker not in TRACKERS:
+            raise ValueError(f"tracker must be one of {tuple(TRACKERS)}, got {tracker!r}")
         self.mode = mode
         self.robot: Any = None
         self.note = ""
         self.error: str | None = None
         self._acc: tuple[float, float, float, float] | None = None
         self.reference = reference
-        if reference is not None:
+        self.tracker = tracker
+        self.physics_ok = True
+        self.robot = self._start(mode)
+
+    def _controller(self, tracker: str) -> tuple[Any, bool] | None:
+        """(policy, harness) for ``tracker``; None (and ``note`` says why) when it cannot load."""
+        if tracker == "twist2":
+            try:
+                from robot.twist2 import Twist2Policy
+
+                return Twist2Policy(), False
+            except Exception as e:  # noqa: BLE001 - Twist2Error, ImportError: fall back, keep dancing
+                self.note = (f"The learned G1 controller could not be loaded ({type(e).__name__}: {e}); "
+                             "physics falls back to kinematic playback.")
+                return None
+        from robot.sim import InverseDynamicsPolicy
+
+        return InverseDynamicsPolicy(), True
+
+    def _start(self, mode: str) -> Any:
+        ctl = self._controller(self.tracker)
+        self.physics_ok = ctl is not None
+        policy, harness = ctl if ctl is not None else (None, True)
+        run_mode = "kinematic" if mode == "physics" and not self.physics_ok else mode
+        if self.reference is not None:
             try:
                 from robot.reference import ReferencePlayer
 
-                self.robot = ReferencePlayer(reference, mode=mode).start()
-                self.note = "The G1 plays the clip's own 50 Hz reference (no retargeting)."
+                robot = ReferencePlayer(self.reference, mode=run_mode, policy=policy, harness=harness).start()
+                self.note = " ".join([self.note, "The G1 plays the clip's own 50 Hz reference (no retargeting)."]).strip()
+                return robot
             except Exception as e:
-                self.robot = None
                 self.note = f"The robot reference could not be played ({type(e).__name__}: {e}); the G1 stands in its rest pose."
-            return
+                return None
         try:
             from robot.run import LiveRobot
         except ImportError as e:
             self.note = f"The robot simulation is not available ({e}); the G1 stands in its rest pose."
-            return
+            return None
         try:
-            self.robot = LiveRobot(mode=mode).start()
+            return LiveRobot(mode=run_mode, policy=policy, harness=harness).start()
         except Exception as e:
-            self.robot = None
             self.note = f"The robot failed to start ({type(e).__name__}: {e}); the G1 stands in its rest pose."
+            return None
 
     @property
     def available(self) -> bool:
@@ -56,7 +91,19 @@ class RobotLink:
     def set_mode(self, mode: str) -> None:
         self.mode = mode
         if self.robot is not None:
-            self.robot.set_mode(mode)
+            self.robot.set_mode("kinematic" if mode == "physics" and not self.physics_ok else mode)
+
+    def set_tracker(self, tracker: str) -> None:
+        """Switch the physics tracker (``TRACKERS``): a fresh simulated G1 with that controller
+        takes over from the next frame (the old one's thread is stopped)."""
+        if tracker not in TRACKERS:
+            raise ValueError(f"tracker must be one of {tuple(TRACKERS)}, got {tracker!r}")
+        if tracker == self.tracker and self.robot is not None:
+            return
+        old, self.tracker, self.note, self._acc = self.robot, tracker, "", None
+        self.robot = self._start(self.mode)
+        if old is not None:
+            old.stop()
 
     def push(self, frame: Any) -> None:
         if self.robot is None or self.mode == "off":
@@ -84,7 +131,10 @@ class RobotLink:
         except Exception as e:
             self.error = f"robot metrics: {type(e).__name__}: {e}"
             return {}
-        return {k: float(v) for k, v in m.items() if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)}
+        out = {k: float(v) for k, v in m.items() if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)}
+        sim = getattr(self.robot, "sim", None)
+        out["physics"] = float(getattr(sim, "mode", "") == "physics")  # the readout shows falls etc. only then
+        return out
 
     def window_metrics(self) -> tuple[float, float]:
         """(torque saturation fraction, mean harness force N) since the previous call."""

@@ -11,9 +11,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                         "'data import-g1moves' robot/<clip>.npz), played with no retargeting")
     p.add_argument("--out", help="output .npz: qpos (N,36) at 50 Hz, joint_names, fps, reference")
     p.add_argument("--mode", choices=("kinematic", "physics"), default="physics")
-    p.add_argument("--policy", choices=("id", "pd", "pd_gravity"), default="id",
-                   help="physics tracker: id = inverse dynamics of the reference + PD (default), pd = PD on the reference")
-    p.add_argument("--no-harness", action="store_true", help="physics without the pelvis harness (the G1 falls)")
+    p.add_argument("--policy", choices=("id", "pd", "pd_gravity", "twist2"), default="id",
+                   help="physics tracker: id = inverse dynamics of the reference + PD (default), pd = PD on the "
+                        "reference, twist2 = the learned TWIST2 whole-body tracker (stands on its own: use --no-harness)")
+    p.add_argument("--no-harness", action="store_true", help="physics without the pelvis harness (id / pd fall)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.set_defaults(func=handler, robot_command=None)
     sub = p.add_subparsers(dest="robot_command", metavar="{report,human}")
@@ -23,6 +24,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     r.add_argument("--out", dest="report_out", required=True, help="output folder (README.md, report.json, PNG)")
     r.add_argument("--max-clips", type=int, default=None, help="at most this many clips (per style), for a quick look")
     r.add_argument("--compare-pd", action="store_true", help="also run the plain PD tracker on every clip")
+    r.add_argument("--policy", dest="controllers", action="append", default=None, metavar="NAME[:HARNESS]",
+                   help="physics controller, NAME[:harness|:no-harness] (id, pd, pd_gravity, twist2; a bare twist2 has no harness, the others have it unless --no-harness); repeat for rows side by side (default: id)")
+    r.add_argument("--no-harness", dest="report_no_harness", action="store_true",
+                   help="bare --policy names run without the harness")
     r.add_argument("--json", dest="report_json", action="store_true", help="print the report as JSON")
     r.set_defaults(func=handler)
     h = sub.add_parser("human", help="physics on every imported real dance clip (its own reference), beside a "
@@ -33,6 +38,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     h.add_argument("--synth-split", default="test", help="its split(s) (default: test)")
     h.add_argument("--model", default=None, help="a folder of generated motion .npz to run beside it (retargeted)")
     h.add_argument("--max-clips", type=int, default=None, help="at most this many clips per set, for a quick look")
+    h.add_argument("--policy", dest="controllers", action="append", default=None, metavar="NAME[:HARNESS]",
+                   help="physics controller, NAME[:harness|:no-harness] (id, pd, pd_gravity, twist2; a bare twist2 has no harness, the others have it unless --no-harness); repeat for rows side by side (default: id)")
+    h.add_argument("--no-harness", dest="report_no_harness", action="store_true",
+                   help="bare --policy names run without the harness")
     h.add_argument("--json", dest="report_json", action="store_true", help="print the report as JSON")
     h.set_defaults(func=handler)
 
@@ -48,18 +57,22 @@ def handler(args: argparse.Namespace) -> int:
     from robot.run import run_robot
     from robot.sim import POLICIES
 
+    if args.robot_command in ("human", "report"):
+        from robot.controllers import parse_controller
+
+        controllers = tuple(parse_controller(c, args.report_no_harness) for c in (args.controllers or ["id"]))
     if args.robot_command == "human":
         from robot.human_physics import physics_report
 
         rep = physics_report(args.data, args.report_out, synth_dir=args.synth, synth_split=args.synth_split,
-                             model_dir=args.model, max_clips=args.max_clips)
+                             model_dir=args.model, max_clips=args.max_clips, controllers=controllers)
         emit(rep if args.report_json else {"summary": rep["summary"], "out": args.report_out}, True)
         return 0
     if args.robot_command == "report":
         from robot.report import robot_report
 
         rep = robot_report(args.data, split=args.split, out_dir=args.report_out, max_clips=args.max_clips,
-                           compare_pd=args.compare_pd)
+                           compare_pd=args.compare_pd, controllers=controllers)
         emit(rep if args.report_json else {"styles": len(rep["styles"]), "clips": rep["clips"], "out": rep["out"]},
              args.report_json or args.json)
         return 0
@@ -75,8 +88,15 @@ def handler(args: argparse.Namespace) -> int:
         result = run_robot(motion, args.mode, harness=not args.no_harness, policy=POLICIES[args.policy]())
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"motion": str(args.motion or args.reference), "mode": args.mode, "policy": args.policy,
-            "harness": not args.no_harness, "metrics": result.metrics}
+    physics = args.mode == "physics"
+    meta = {"motion": str(args.motion or args.reference), "mode": args.mode,
+            "policy": args.policy if physics else None, "harness": (not args.no_harness) and physics,
+            "controller": (f"{args.policy}, {'no harness' if args.no_harness else 'harness'}" if physics else "kinematic"),
+            "metrics": result.metrics}
+    if physics and args.policy == "twist2":
+        from robot.twist2 import CHECKPOINT
+
+        meta["checkpoint"] = CHECKPOINT
     with open(out, "wb") as fh:
         np.savez(fh, qpos=result.qpos.astype(np.float32), reference=result.reference.astype(np.float32),
                  joint_names=np.asarray(result.joint_names), fps=np.asarray(result.fps),
