@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from studio.controls_text import hints as control_hints
+
 SAMPLER_LABELS = {"tg": "TG (temporal guidance)", "cfg": "CFG (classifier-free guidance)"}
 ENCODER_LABELS = {"vqpae": "VQ-PAE (learned, beat-aware)", "librosa": "librosa (hand-made features)"}
 VIEW_LABELS = {"recentre": "Keep both on their marks", "follow": "Camera follows the dancers"}
@@ -23,31 +25,8 @@ HINTS = {
     "upload": "Dance to your own song: WAV, FLAC, OGG or MP3, up to 200 MB. It joins the track list and plays at once.",
     "mic": "Dance to what the microphone hears instead of a track (nothing is played back, so there is no echo).",
     "play": "Stops the music clock: the music and the dance hold where they are until you press Play.",
-    "mute": "The model hears silence and the dancer comes to rest; the track runs on underneath and comes back where it is.",
     "volume": "How loud the music plays here. The model always hears the track at its own level.",
     "demo": "A 23 s script: a track, an abrupt switch to another tempo and style mid-phrase, 3 s of silence, the music back.",
-    "guidance": "Guidance ω: how far each step leans from the history-only prediction towards the one that hears the music "
-                "(temporal guidance). 0 ignores the music; 1 follows it; above 1 follows the music harder "
-                "but the motion gets jerkier and less varied.",
-    "l_ctx": "Context l_ctx: how many recent tokens the music-hearing prediction keeps clean. More: the dance continues "
-             "what it just did, smoother; fewer: it answers a change in the music sooner.",
-    "l_hist": "History l_hist: over how many older tokens the past is faded out with noise. More: the distant past "
-              "counts less, so the dance does not lock into an old pattern, at some cost in continuity.",
-    "window": "Window l: tokens denoised together in the FIFO window. This sets the latency: a move appears l tokens "
-              "after the music that caused it (see Engine latency below; the sound is delayed to match). "
-              "Longer: smoother, more planned motion; shorter: quicker response.",
-    "beat_lock": "Beat lock: how hard the body hits the beat. A causal beat tracker times the generated dance so it "
-                 "slows into each beat and speeds up between (every other beat at fast tempi). 0 is the paper's "
-                 "stream; 0.9 nearly stops on each beat. On adds 3 frames (100 ms) of latency.",
-    "hold": "Stand still in silence: when the music the dancer hears goes quiet, the body eases to rest within "
-            "0.2 s and dances again when the music comes back. Off, it is left to the model.",
-    "steps": "Denoising steps per token. More: cleaner motion but more CPU per tick (watch the tick time against "
-             "its 33 ms budget); fewer: faster and rougher.",
-    "sampler": "TG: the paper's temporal guidance (the distant history is blurred, which stops drift). "
-               "CFG: classifier-free guidance (music on vs off with the same history), the baseline it improves on.",
-    "encoder": "How the music is heard: VQ-PAE, the learned causal encoder of tempo and beat phase, or librosa's "
-               "hand-made onset, tempo and chroma features. Each has its own dance model.",
-    "seed": "The random seed of the sampler's noise. The same seed, music and settings give the same dance.",
     "reset": "Draws fresh noise from the seed now: the dance takes a new course, the body goes on from where it is.",
     "view": "Keep both on their marks: each body is drawn around a slowly following copy of its own position, so "
             "travel shows as a drift that returns. Camera follows: the bodies travel the floor and the camera "
@@ -60,6 +39,8 @@ HINTS = {
     "download_bvh": "The recorded take as BVH, for animation tools (Blender and others).",
     "download_robot": "The G1's joint trajectory for the take at 50 Hz (.npz with qpos, joint names).",
 }
+# The dance controls and Mute: the README's words, figures from docs/figures.json (one place)
+HINTS.update(control_hints())
 
 
 @dataclass(frozen=True)
