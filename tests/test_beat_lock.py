@@ -125,11 +125,15 @@ def test_a_new_songs_beat_path_is_rescored_at_its_new_tempo():
 
 
 def test_without_a_switch_the_new_song_options_change_nothing():
-    # the comb, the rescored path and the 1-s start act only in a new song's first 8 s
+    # the comb, the rescored path and the 1-s start act only in a new song's first 8 s; the
+    # stream's start is one (fresh_start, the default) unless the tracker is told otherwise
     y = clicks(128.0, 12.0)
-    a, _ = track(y)
-    b, _ = track(y, comb=0, rescore=False, min_new_s=2.0)
+    a, _ = track(y, fresh_start=False)
+    b, _ = track(y, comb=0, rescore=False, min_new_s=2.0, fresh_start=False)
     assert a == b
+    c, _ = track(y)
+    d, _ = track(y, comb=0, rescore=False, min_new_s=2.0)
+    assert c != d and c != a
 
 
 def test_frames_before_a_switch_keep_the_old_songs_beats():

@@ -61,3 +61,14 @@ def test_unknown_tracker_and_aubio_without_interpreter():
         tracker_table([], 13, trackers=("beatroot",))
     with pytest.raises(ValueError, match="aubio_python"):
         tracker_table([], 13, trackers=("aubio",))
+
+
+def test_fresh_start_locks_sooner_on_clicks():
+    """The stream's start read as a new song (the default): on 150-bpm clicks the tracker locks in
+    about 2 s; read through an 8-s window of mostly zeros it holds 120 bpm for seconds."""
+    y = _clicks(150.0, 12.0)
+    ref = np.arange(0.1, 12.0, 0.4)
+    fresh = lock_time(discoforcing_beats(y, 13), ref)
+    old = lock_time(discoforcing_beats(y, 13, params={"fresh_start": False}), ref)
+    assert fresh is not None and fresh < 3.0
+    assert old is None or old > fresh + 2.0

@@ -33,7 +33,8 @@ the beat path starts afresh on the new onsets, and each time the new song's temp
 path over what has been heard of it is recomputed at that tempo (``rescore``), so it does not
 keep the beats the old tempo placed. Frames before the switch keep the old song's beats.
 Without it the 8-s tempo window holds the old song for seconds after a switch
-(``docs/experiments/switch-relock.md``).
+(``docs/experiments/switch-relock.md``). The stream's start is read the same way
+(``fresh_start``): its window is the song heard so far, not 8 s still mostly zeros.
 
 ``step(HOP samples)`` returns the beat phase of the shown frame in [0, 1) (0 on a beat) and
 whether a beat falls on it. Everything is hand-written numpy because it must run per frame on
@@ -90,7 +91,7 @@ class BeatTracker:
     def __init__(self, lag: int = 10, tightness: float = 100.0, low_weight: float = 0.0, top_db: float | None = 80.0,
                  offset: int = 1, min_new_s: float = 1.0,
                  refine: bool = False, settle: int = 0, rescore: bool = True, comb: int = 3,
-                 fresh_start: bool = False) -> None:
+                 fresh_start: bool = True, comb_steady: int = 0, ac_keep: float = 0.9) -> None:
         if lag < 0:
             raise ValueError(f"lag must be >= 0 frames, got {lag}")
         self.lag = int(lag)
@@ -112,8 +113,17 @@ class BeatTracker:
         # 1..comb beat periods, not at one
         self.comb = max(0, int(comb))
         # fresh_start: the stream's start is a new song too (its tempo read from what has been
-        # heard, not from an 8-s window still mostly zeros, which holds 120 bpm for seconds)
+        # heard, not from an 8-s window still mostly zeros, which holds 120 bpm for seconds); on
+        # the validation songs it locks 0.8 s sooner and raises F / CMLt / AMLt by 0.02-0.03
+        # (docs/experiments/beat-tracker-scores.md). Beat lock's new-song gain is left to switches.
         self.fresh_start = bool(fresh_start)
+        # comb_steady > 0: the steady-state tempo scored on the comb of 1..comb_steady periods too
+        self.comb_steady = max(0, int(comb_steady))
+        # ac_keep: the share of the running autocorrelation kept at each estimate (every 4
+        # frames) in the steady state; closer to 1 remembers more of the song
+        if not 0.0 <= ac_keep < 1.0:
+            raise ValueError(f"ac_keep must be in [0, 1), got {ac_keep}")
+        self.ac_keep = float(ac_keep)
         self.t = _tables()
         self._hann = np.hanning(HISTORY)
         self._prior = np.exp(self.t.log_prior)
@@ -139,12 +149,14 @@ class BeatTracker:
         self.frame = -1
         self._last_phase = 0.0  # the shown frame's phase one frame ago
         self._song_start = 0  # first frame of the song now playing (new_song)
-        self._switched = False  # a new_song since the stream began (the start-up is left as it was)
+        self._switched = False  # reading a song's own tempo window (after new_song, or from the start with fresh_start)
         self._old_beats: list[int] = []  # the previous song's beats, for frames before _song_start
         self._estimates: list[float] = []  # the new song's last tempo estimates (settle)
         self._state = BeatState(-self.lag - 1, 0.0, False, 120.0, self._period, 0.0, -120.0)
+        self._told = False  # new_song was called (a switch), not only the fresh start
         if self.fresh_start:
             self.new_song()
+            self._told = False
 
     def new_song(self) -> None:
         """The next frame ``step`` gets starts a new song (a track switch, an upload, the
@@ -154,6 +166,7 @@ class BeatTracker:
         self._old_beats = [b for b in self._beats if b < start]
         self._song_start = start
         self._switched = True
+        self._told = True
         self._env_full[:] = 0.0
         self._ac_smooth = None
         self._cum[:] = 0.0
@@ -214,7 +227,7 @@ class BeatTracker:
     @property
     def song_start(self) -> int | None:
         """First frame of the song now playing, or None before the first ``new_song``."""
-        return self._song_start if self._switched else None
+        return self._song_start if self._told else None
 
     @property
     def state(self) -> BeatState:
@@ -243,10 +256,11 @@ class BeatTracker:
         fresh = self._switched and span < n
         if fresh != self._fresh:
             self._ac_smooth, self._fresh = None, fresh
-        comb = self.comb if fresh else 0
+        comb = self.comb if fresh else self.comb_steady
         if comb:  # longer lags than half the window rest on too few pairs of frames
             ac = np.where(np.arange(n) < span // 2, ac / np.maximum(_window_ac(span, n), 1e-3), 0.0)
-        self._ac_smooth = ac if self._ac_smooth is None else 0.9 * self._ac_smooth + 0.1 * ac
+        keep = 0.9 if fresh else self.ac_keep
+        self._ac_smooth = ac if self._ac_smooth is None else keep * self._ac_smooth + (1.0 - keep) * ac
         ac = np.maximum(self._ac_smooth, 0.0)
         if comb:
             lags = t.periods[:, None] * np.arange(1, comb + 1)[None, :]

@@ -344,6 +344,10 @@ VARIANTS: dict[str, dict] = {
     "low_weight_0.5": {"low_weight": 0.5},  # kick / bass bands counted once more, half weight
     "tightness_50": {"tightness": 50.0},  # a looser beat path
     "tightness_200": {"tightness": 200.0},  # a stiffer one
+    # on top of fresh_start (the first change that won):
+    "fresh_comb3": {"fresh_start": True, "comb_steady": 3},  # the steady tempo on the comb of 1-3 periods
+    "fresh_keep0.97": {"fresh_start": True, "ac_keep": 0.97},  # a longer tempo memory (~4 s time constant)
+    "fresh_keep0.99": {"fresh_start": True, "ac_keep": 0.99},  # ~13 s
 }
 
 
