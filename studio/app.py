@@ -304,6 +304,15 @@ class Studio:
         def _(_e) -> None:
             self.robot.set_mode(g.robot_mode.value)
 
+        if g.robot_tracker is not None:
+            @g.robot_tracker.on_update
+            def _(_e) -> None:
+                from studio.robot_link import TRACKERS
+
+                self.robot.set_tracker({v: k for k, v in TRACKERS.items()}[g.robot_tracker.value])
+                self._set(g.robot_note, "content", md_text(self.robot.note))
+                self._set(g.robot_note, "visible", bool(self.robot.note))
+
         wire_take(g, self.recorder, self._take_meta, robot_take=lambda m: robot_npz_bytes(robot_trajectory(m, self.robot.mode)),
                   robot_available=self.robot.available, on_error=self._error)
 

@@ -173,3 +173,20 @@ def test_cli_reference_export_says_which_controller(tmp_path, policy):
     meta = json.loads(str(np.load(out)["meta"]))
     assert meta["controller"] == "twist2, no harness" and meta["checkpoint"].endswith(".onnx")
     assert meta["metrics"]["policy"] == "twist2" and meta["metrics"]["falls"] == 0
+
+
+def test_studio_link_uses_twist2_by_default_and_switches_to_the_harness_tracker():
+    from studio.robot_link import DEFAULT_TRACKER, RobotLink
+
+    assert DEFAULT_TRACKER == "twist2"
+    link = RobotLink("physics")
+    try:
+        assert link.physics_ok and policy_name(link.robot.sim.policy) == "twist2" and not link.robot.sim.harness
+        assert link.robot.sim.mode == "physics"
+        link.set_tracker("id")
+        assert policy_name(link.robot.sim.policy) == "id" and link.robot.sim.harness
+        assert link.metrics()["physics"] == 1.0
+        with pytest.raises(ValueError, match="tracker must be one of"):
+            link.set_tracker("bogus")
+    finally:
+        link.close()
