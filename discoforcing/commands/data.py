@@ -71,8 +71,8 @@ def register(subparsers) -> None:
     im.add_argument("--out", required=True, help="corpus directory to write (or, with --append, to add to)")
     im.add_argument("--append", action="store_true", help="add the clips to an existing corpus")
     im.add_argument("--test-packages", default=None,
-                    help="comma-separated packages held out as the test split (default: nexuiz-music,"
-                         "fretsonfire-songs-muldjord; '' for none)")
+                    help="comma-separated packages held out as the test split (default: every package of the "
+                         "validation and test splits, core.data.songs.HELD_OUT_PACKAGES; '' for none)")
     im.add_argument("--test-split", default="test", help="split name of the held-out songs (default test)")
     im.add_argument("--licence", default=None, help="licence of your own files (recorded per clip)")
     im.add_argument("--seed", type=int, default=0)
