@@ -24,7 +24,9 @@ Modes:
 Instability (non-finite state, |qacc| > 1e6, or a MuJoCo warning such as bad qacc) resets
 the robot to the reference and is logged. A *fall* is the pelvis dropping below
 ``FALL_HEIGHT_FRACTION`` of the reference pelvis height, or the torso tilting more than 60
-degrees from vertical; it is counted once and the robot is reset to the reference. With
+degrees from vertical (where the reference itself bows past 60 degrees: the torso's vertical
+component more than ``FALL_TILT_MARGIN_COS`` below the reference's); it is counted once and the
+robot is reset to the reference (or, for a policy with a ``standing_pose``, to standing). With
 the harness on, a fall means the torques plus the harness could not hold the pose (rare
 by construction; read ``harness_weight_share`` / ``harness_moment_nm_mean`` for how much the
 harness carried); with it off, falls are real falls.
@@ -47,6 +49,7 @@ MODES = ("off", "kinematic", "physics")
 REF_HZ = 50
 FALL_HEIGHT_FRACTION = 0.6
 FALL_TILT_COS = 0.5  # cos 60 deg
+FALL_TILT_MARGIN_COS = 0.25  # where the reference bows past 60 deg: a fall is this much more tilted
 QACC_MAX = 1e6
 # Physics mode (see ``G1Sim._contact_reference``): a reference foot within CONTACT_SNAP_M of
 # the floor is snapped to PRESS_M below it (root height shifted), so the harness target is
@@ -366,7 +369,15 @@ class G1Sim:
         d = self.data
         if d.xpos[self._pelvis, 2] < FALL_HEIGHT_FRACTION * max(ref_qpos[2], 0.2):
             return True
-        return bool(d.xmat[self._torso, 8] < FALL_TILT_COS)
+        if d.xmat[self._torso, 8] >= FALL_TILT_COS:
+            return False
+        # tilted past 60 degrees: a fall unless the reference itself bows that far (a dancer's
+        # bow is tracking, not falling) and the robot is within FALL_TILT_MARGIN_COS of it
+        dr = self._dref
+        dr.qpos[:] = ref_qpos
+        mujoco.mj_kinematics(self.model, dr)
+        ref_up = float(dr.xmat[self._torso, 8])
+        return bool(ref_up >= FALL_TILT_COS or d.xmat[self._torso, 8] < ref_up - FALL_TILT_MARGIN_COS)
 
     def step(self, ref_qpos: np.ndarray) -> StepInfo:
         """Advance one 50 Hz reference sample."""
@@ -400,10 +411,10 @@ class G1Sim:
             else:
                 target, tau_ff = np.asarray(action, dtype=np.float64), np.zeros(29)
             if target.shape != (29,) or not np.all(np.isfinite(target)):
-                self.log.append(f"t={d.time:.2f}s policy returned a bad target; using the reference")
+                self.log.append(f"t={self.sim_s:.2f}s policy returned a bad target; using the reference")
                 target = ref[7:]
             if tau_ff.shape != (29,) or not np.all(np.isfinite(tau_ff)):
-                self.log.append(f"t={d.time:.2f}s policy returned a bad feedforward torque; using none")
+                self.log.append(f"t={self.sim_s:.2f}s policy returned a bad feedforward torque; using none")
                 tau_ff = np.zeros(29)
             qd_ref = ref_vel[6:] if self.feedforward_velocity else 0.0
             self._warn = {int(w): d.warning[int(w)].number for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)}
@@ -449,7 +460,7 @@ class G1Sim:
                 # a policy that can stand up from its own standing pose (robot.twist2) is reset
                 # there and eases back into the dance; the others go back onto the reference
                 pose, where = self._recovery_pose(ref)
-                msg = f"t={d.time:.2f}s fall (pelvis z {d.xpos[self._pelvis, 2]:.2f} m): reset to {where}"
+                msg = f"t={self.sim_s:.2f}s fall (pelvis z {d.xpos[self._pelvis, 2]:.2f} m): reset to {where}"
                 self.log.append(msg)
                 self.metrics.events.append(msg)
                 self.reset(pose)
@@ -470,7 +481,7 @@ class G1Sim:
     def _instability(self, why: str, ref: np.ndarray) -> None:
         self.metrics.instabilities += 1
         pose, where = self._recovery_pose(ref)
-        msg = f"t={self.data.time:.2f}s instability ({why}): reset to {where}"
+        msg = f"t={self.sim_s:.2f}s instability ({why}): reset to {where}"
         self.log.append(msg)
         self.metrics.events.append(msg)
         self.reset(pose)

@@ -93,6 +93,7 @@ class OuterLoop:
     yaw_max: float = 1.0  # rad/s
     vel_gain: float = 0.0  # velocity-error feedback: + vel_gain * (v_ref - v_robot, low-passed)
     vel_tau_s: float = 0.5  # low-pass time constant of the robot's measured velocity
+    ref_vel_tau_s: float = 0.0  # > 0: low-pass the reference's root velocity and yaw rate (causal, first order)
 
 
 NO_OUTER_LOOP = OuterLoop(0.0, 0.0, 0.0, 0.0, 0.0)
@@ -237,6 +238,7 @@ class Twist2Policy:
         self._ease_from = np.concatenate([[q[2], r, p], q[7:]])
         self._t_since_reset = 0.0
         self._v_robot = np.zeros(2)
+        self._v_ref = np.zeros(4)
 
     def act(self, obs: Observation, reference: Reference) -> np.ndarray:
         import time
@@ -259,6 +261,10 @@ class Twist2Policy:
         r_ref, p_ref, y_ref = roll_pitch_yaw(rq)
         _, _, y_rob = roll_pitch_yaw(obs.qpos[3:7])
         ol = self.outer_loop
+        if ol.ref_vel_tau_s > 0.0:  # the pelvis sway of the dance, smoothed before the policy sees it
+            b = min(1.0, (1.0 / REF_HZ) / ol.ref_vel_tau_s)
+            self._v_ref = (1.0 - b) * self._v_ref + b * np.r_[v_world, yaw_rate]
+            v_world, yaw_rate = self._v_ref[:3].copy(), float(self._v_ref[3])
         a = min(1.0, (1.0 / REF_HZ) / max(ol.vel_tau_s, 1e-6))
         self._v_robot = (1.0 - a) * self._v_robot + a * obs.qvel[:2]
         if ol.pos_gain != 0.0 or ol.vel_gain != 0.0:
