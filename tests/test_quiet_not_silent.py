@@ -54,3 +54,21 @@ def test_a_new_song_that_opens_silent_is_silent():
     y = np.concatenate([loud, np.zeros(2 * FPS * HOP)])
     tr = _run(y, switch_at=len(loud) // HOP)  # the level restarts at the switch
     assert tr.silent(tr.frame - 10, 4, -50.0)
+
+
+def test_still_in_music_counts_stretches_where_the_body_stops_while_music_plays():
+    from core.eval.recorded import still_in_music
+
+    rng = np.random.default_rng(0)
+    T = 6 * FPS
+    t = np.arange(T) / FPS
+    joints = np.zeros((T, 22, 3))
+    joints[..., 1] = 0.1 * np.sin(2 * np.pi * 2.0 * t)[:, None] + 0.01 * rng.standard_normal((T, 22))
+    audio = _music(6.0, -20.0)
+    assert still_in_music(joints, audio) == 0
+    stopped = joints.copy()
+    stopped[2 * FPS:4 * FPS] = stopped[2 * FPS]  # two seconds standing still in the music
+    assert still_in_music(stopped, audio) >= 3
+    quiet = audio.copy()
+    quiet[2 * FPS * HOP:4 * FPS * HOP] = 0.0  # standing still in a gap is what a hold should do
+    assert still_in_music(stopped, quiet) <= 2  # only the windows that straddle the gap's edges

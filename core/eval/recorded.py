@@ -1,7 +1,8 @@
 """Recorded music: does the model dance to songs people have, not only to the synthesizer?
 
 ``recorded_eval(corpus, checkpoint, split="test")`` takes the held-out recorded songs of an
-imported corpus (``core.data.music_import``; whole packages kept out of training), cuts
+imported corpus (``core.data.music_import``; whole packages kept out of training), or of a
+recorded split of a ``fetch-music`` cache (``song_excerpts``: validation, test), cuts
 ``seconds`` (30) from the middle of each, and
 
 - streams the model on each excerpt through the live engine on a virtual clock (the studio's
@@ -10,7 +11,8 @@ imported corpus (``core.data.music_import``; whole packages kept out of training
   (librosa's offline ``beat_track`` with its defaults, on the excerpt: the common reference)
   and against the next song's beats (chance: motion that ignores the music scores this), the
   gain between the two, hit depth and stop-on-beat (``beat_speed_profile`` / ``beat_stop_timing``),
-  overall, per tempo band (``TEMPO_BANDS``, the fast band above 135 bpm) and per package;
+  the one-second stretches of music in which the body stands still (``still_in_music``),
+  overall, per tempo band (``TEMPO_BANDS``, the fast band above 135 bpm), per package and per genre;
 - does the same for the corpus dancer (the choreographer's dance to the same excerpt), the
   reference of what following the beat scores on these songs.
 
