@@ -1,5 +1,5 @@
 """Unitree G1 side of DiscoForcing: model, SMPL->G1 retargeting (mink), 50 Hz resampling,
-MuJoCo simulation (PD at 200 Hz), metrics, a live thread and viewer helpers.
+MuJoCo simulation (PD at 200 Hz, or the learned TWIST2 tracker at 1 kHz), metrics, a live thread and viewer helpers.
 
 Public API (import from the submodules):
 
@@ -13,6 +13,11 @@ Public API (import from the submodules):
 - ``robot.sim``: ``G1Sim(mode)``, ``.step(ref_qpos)``, ``.delay_s``, ``Policy``, ``Action``,
   ``InverseDynamicsPolicy`` (default, ``"id"``), ``PDReferencePolicy`` (``"pd"``),
   ``GravityCompPDPolicy``, ``POLICIES``, ``DEFAULT_POLICY``.
+- ``robot.twist2``: ``Twist2Policy`` (``"twist2"``: the learned TWIST2 whole-body tracker, ONNX via
+  onnxruntime, on its own MJCF ``load_twist2_g1()`` at 1 kHz; ``OuterLoop`` position/heading
+  feedback; ``standing_pose`` for fall recovery; ``Twist2Error`` for a missing/malformed ONNX).
+- ``robot.controllers``: ``Controller(policy, harness)``, ``parse_controller("twist2")`` (the
+  reports' and the CLI's ``--policy NAME[:harness|:no-harness]``).
 - ``robot.metrics``: ``RobotMetrics`` (definitions in its docstring).
 - ``robot.run``: ``retarget_motion(motion)``, ``run_robot(motion, mode) -> RobotResult``,
   ``simulate_reference(ref, mode)``, ``LiveRobot``.

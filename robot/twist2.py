@@ -36,6 +36,7 @@ from __future__ import annotations
 import copy
 import functools
 import math
+import time
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -241,8 +242,6 @@ class Twist2Policy:
         self._v_ref = np.zeros(4)
 
     def act(self, obs: Observation, reference: Reference) -> np.ndarray:
-        import time
-
         x = self.observation(obs, reference)
         t0 = time.perf_counter()
         a = self.session.run(None, {self._in: x[None, :]})[0][0]

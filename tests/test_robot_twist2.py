@@ -190,3 +190,27 @@ def test_studio_link_uses_twist2_by_default_and_switches_to_the_harness_tracker(
             link.set_tracker("bogus")
     finally:
         link.close()
+
+
+def test_human_page_has_a_twist2_no_harness_row(tmp_path, policy):
+    """``robot human --policy id --policy twist2``: both controllers' rows from one run."""
+    from discoforcing.cli import main
+    from robot.g1moves import import_g1moves
+
+    stand = policy.standing_pose(np.r_[0.0, 0.0, 0.8, 1.0, 0.0, 0.0, 0.0, np.zeros(29)])
+    q = np.tile(stand, (150, 1))  # 2.5 s at 60 fps, the G1 Moves rate
+    q[:, 7 + J["left_shoulder_pitch_joint"]] += 0.4 * np.sin(np.linspace(0, 6, 150))
+    rows = np.concatenate([q[:, :3], q[:, 4:7], q[:, 3:4], q[:, 7:]], axis=1)  # root, quat x y z w, joints
+    (tmp_path / "src").mkdir()
+    np.savetxt(tmp_path / "src" / "J_Stand.csv", rows, delimiter=",", fmt="%.6f")
+    import_g1moves(tmp_path / "src", tmp_path / "data")
+    out = tmp_path / "page"
+    assert main(["robot", "human", "--data", str(tmp_path / "data"), "--out", str(out),
+                 "--policy", "id", "--policy", "twist2"]) == 0
+    rep = json.loads((out / "human_dance.json").read_text())
+    assert rep["controllers"] == ["id, harness", "twist2, no harness"]
+    tw = rep["summary"]["human (twist2, no harness)"]
+    assert tw["clips"] == 1 and tw["falls"] == 0 and tw["harness_weight_share"] == 0.0
+    assert rep["summary"]["human"]["harness_weight_share"] != 0.0
+    table = (out / "human_dance_table.md").read_text()
+    assert "| human (twist2, no harness) | 1 |" in table and "root dist. m" in table
