@@ -150,40 +150,41 @@ def clock_text(seconds: float | None) -> str:
     return f"{s // 60}:{s % 60:02d}"
 
 
-def _music_line(song_s: float | None, song_len_s: float | None, level_db: float, muted: bool,
-                tempo: TempoReading | None) -> str:
-    where = clock_text(song_s) + (f" of {clock_text(song_len_s)}" if song_len_s else "")
-    if muted:
-        music = "muted: the model hears silence"
-    elif level_db < SILENCE_DB:
-        music = "silence"
-    else:
-        word = "loud" if level_db > -12 else ("medium" if level_db > -24 else "quiet")
-        music = f"{word} ({level_db:3.0f} dB; 0 dB is full scale) · {tempo_text(tempo)}"
-    return f"**Music** {where} · {music}"
-
-
-def _robot_line(metrics: dict[str, float]) -> str | None:
+def _robot_lines(metrics: dict[str, float]) -> list[str]:
+    """Two lines, always: how the G1 keeps up, and (in physics) how it tracks."""
     bits = []
     if "ik_ms_p50" in metrics:
-        bits.append(f"retarget {metrics['ik_ms_p50']:.1f} ms per frame")
+        bits.append(f"IK {metrics['ik_ms_p50']:4.1f} ms")
     if metrics.get("sim_rtf"):
-        bits.append(f"simulation {metrics['sim_rtf']:.1f}× real time")
-    if metrics.get("physics"):
-        bits.append(f"{metrics.get('falls', 0):.0f} falls · joints {metrics.get('tracking_error_rad', 0.0):.3f} rad "
-                    f"off the reference · {metrics.get('root_distance_m_mean', 0.0):.2f} m from the avatar's path (means)")
+        bits.append(f"{metrics['sim_rtf']:3.0f}× real time")
     if "sim_delay_s" in metrics:
-        bits.append(f"{metrics['sim_delay_s'] * 1e3:.0f} ms behind the avatar")
+        bits.append(f"{metrics['sim_delay_s'] * 1e3:3.0f} ms late")
     if metrics.get("frames_dropped"):
-        bits.append(f"{metrics['frames_dropped']:.0f} frames dropped")
-    return "**G1** " + " · ".join(bits) if bits else None
+        bits.append(f"{metrics['frames_dropped']:.0f} dropped")
+    first = "**G1** " + (" · ".join(bits) if bits else "off")
+    if metrics.get("physics"):
+        second = (f"**G1 physics** {metrics.get('falls', 0):.0f} falls · {metrics.get('tracking_error_rad', 0.0):.3f} rad · "
+                  f"{metrics.get('root_distance_m_mean', 0.0):.2f} m off the path")
+    else:
+        second = "**G1 physics** not running (kinematic or off)"
+    return [first, second]
+
+
+def _event_text(t: float, label: str, width: int = 16) -> str:
+    label = str(label)
+    return f"{clock_text(t)} {md_text(label if len(label) <= width else label[:width - 1] + '…')}"
+
+
+READOUT_LINES = 11  # the panel's Readouts always shows this many lines, so it never changes height
 
 
 def readout_lines(frame: Any, *, fps: float, metrics: dict[str, float], ticks: TickStats, latency_s: float,
                   latency_frames: int, sound_delay_s: float | None, priority: str, muted: bool, level_db: float,
                   music_time_s: float, events: Iterable[tuple[float, str]], song_s: float | None = None,
                   song_len_s: float | None = None, tempo: TempoReading | None = None) -> list[str]:
-    """The numbers under Readouts, in plain words with units.
+    """The numbers under Readouts, in plain words with units: always ``READOUT_LINES`` lines,
+    each short enough not to wrap in the panel, with its numbers in fixed widths, so the panel
+    below does not move while the numbers change (what is missing reads "—").
 
     ``frame`` is the newest engine frame (None before the first); ``sound_delay_s`` is None
     where there is no sound output; ``priority`` is the engine thread's scheduling as the
@@ -193,36 +194,48 @@ def readout_lines(frame: Any, *, fps: float, metrics: dict[str, float], ticks: T
     """
     t = ticks.summary()
     share = 100.0 * ticks.over / ticks.n if ticks.n else 0.0
+    if not priority:
+        thread = "—"
+    elif priority.startswith("real-time"):
+        thread = "real-time priority"
+    else:
+        thread = "normal priority (no real-time)"
+    where = clock_text(music_time_s if song_s is None else song_s) + (f" of {clock_text(song_len_s)}" if song_len_s else "")
+    if frame is None:
+        music, beat = "—", "—"
+    elif muted:
+        music, beat = f"{where} · muted: the model hears silence", "—"
+    elif level_db < SILENCE_DB:
+        music, beat = f"{where} · silence", "—"
+    else:
+        word = "loud" if level_db > -12 else ("medium" if level_db > -24 else "quiet")
+        music, beat = f"{where} · {word} ({level_db:3.0f} dB)", tempo_text(tempo)
+    evs = list(events)[-2:]
     lines = [
-        f"**Engine latency** {latency_s * 1e3:.0f} ms ({latency_frames} frames; set by Window l)",
-        (f"**Sound delayed by** {sound_delay_s * 1e3:.0f} ms, so what you hear matches what you see"
+        f"**Engine latency** {latency_s * 1e3:3.0f} ms ({latency_frames:2d} frames; Window l)",
+        (f"**Sound** delayed {sound_delay_s * 1e3:3.0f} ms to match the picture"
          if sound_delay_s is not None else "**Sound** none on this machine (no sound device)"),
-        f"**Engine tick** median {t['p50']:.1f} ms · 99th percentile {t['p99']:.1f} ms "
-        f"(last {t['window'] / FPS:.0f} s; the frame is {BUDGET_MS:.1f} ms)",
-        f"**Ticks over the frame** {t['window_over']} of the last {t['window']} · "
-        f"{ticks.over} of {ticks.n} since the start ({share:.1f} %) · "
-        f"{ticks.skipped} music frames skipped",
-        f"**Frames shown** {fps:.0f} per second",
+        f"**Engine tick** median {t['p50']:4.1f} ms · p99 {t['p99']:4.1f} ms (frame {BUDGET_MS:.1f} ms)",
+        f"**Over the frame** {t['window_over']} of the last {t['window']} ticks · {share:.1f} % in all",
+        f"**Frames** {fps:2.0f} shown per second · {ticks.skipped} music frames skipped",
+        f"**Engine thread** {thread}",
+        f"**Music** {music}",
+        f"**Tempo** {beat}",
+        *_robot_lines(metrics or {}),
+        "**Events** " + (" · ".join(_event_text(t, lab) for t, lab in evs) if evs else "—"),
     ]
-    if priority:
-        lines.append("**Engine thread** " + ("real-time priority (audio-style scheduling)" if priority.startswith("real-time")
-                                             else "normal priority (" + md_text(priority.partition("(")[2].rstrip(")") or priority) + ")"))
-    if frame is not None:
-        lines.append(_music_line(music_time_s if song_s is None else song_s, song_len_s, level_db, muted, tempo))
-    robot = _robot_line(metrics) if metrics else None
-    if robot:
-        lines.append(robot)
-    evs = list(events)[-4:]
-    if evs:
-        lines.append("**Events** " + " · ".join(f"{t:.1f} s {md_text(lab)}" for t, lab in evs))
     return lines
 
 
-def status_line(kind: str, music: str, paused: bool, muted: bool, recording: bool) -> str:
-    """The line at the top of the panel; ``music`` is already page text (markdown-escaped)."""
+def status_line(kind: str, music: str, paused: bool, muted: bool, recording: bool, width: int = 24) -> str:
+    """The line at the top of the panel; ``music`` is already page text (markdown-escaped). A long
+    track name is cut to ``width`` characters, so the line keeps to one line and the panel under
+    it does not move when the track changes."""
     what = "live engine" if kind == "engine" else "recorded take"
     state = "⏸ paused" if paused else ("🔇 muted" if muted else "▶ playing")
     rec = " · ⏺ recording" if recording else ""
+    if len(music) > width:
+        music = music[:width - 1].rstrip("\\") + "…"
     return f"**DiscoForcing Studio** · {what} · {state} **{music}**{rec}"
 
 

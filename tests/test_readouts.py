@@ -80,15 +80,44 @@ def test_the_music_readout_says_where_in_the_song_it_is():
     assert song_position(5.0, [], 36.0) is None
     assert clock_text(83.9) == "1:23" and clock_text(None) == "–:––"
 
+    lines = _lines( music_time_s=2357.0, song_s=21.0, song_len_s=36.0, tempo=TempoReading(136.0, True, 135, 137))
+    music = next(x for x in lines if x.startswith("**Music**"))
+    assert music.startswith("**Music** 0:21 of 0:36 · loud") and "2357" not in music
+    assert "**Tempo** about 136 beats per minute" in lines
+
+
+def _lines(**kw):
     class F:
         tempo_bpm = 0.0
 
-    lines = readout_lines(F(), fps=30, metrics={}, ticks=TickStats(), latency_s=0.433, latency_frames=13,
-                          sound_delay_s=None, priority="", muted=False, level_db=-10.0, music_time_s=2357.0, events=[],
-                          song_s=21.0, song_len_s=36.0, tempo=TempoReading(136.0, True, 135, 137))
-    music = next(x for x in lines if x.startswith("**Music**"))
-    assert music.startswith("**Music** 0:21 of 0:36 · loud") and "about 136 beats per minute" in music
-    assert "2357" not in music
+    ticks = TickStats()
+    for i in range(kw.pop("ticks", 0)):
+        ticks.add(i, 3.0 + (i % 50))
+    base = dict(fps=30, metrics={}, ticks=ticks, latency_s=0.433, latency_frames=13, sound_delay_s=None, priority="",
+                muted=False, level_db=-10.0, music_time_s=12.0, events=[], song_s=None, song_len_s=None, tempo=None)
+    base.update(kw)
+    return readout_lines(kw.pop("frame", F()), **{k: v for k, v in base.items() if k != "frame"})
+
+
+def test_the_readouts_keep_one_shape_so_the_panel_does_not_move():
+    from studio.readouts import READOUT_LINES
+
+    cases = [
+        _lines(frame=None),
+        _lines(ticks=3000, priority="normal (real-time scheduling refused: Operation not permitted)",
+               sound_delay_s=0.433, song_s=5999.0, song_len_s=5999.0, tempo=TempoReading(199.4, False, 61.0, 199.0),
+               metrics={"ik_ms_p50": 12.3, "sim_rtf": 150.0, "sim_delay_s": 0.5, "frames_dropped": 3, "physics": 1.0,
+                        "falls": 12, "tracking_error_rad": 0.5, "root_distance_m_mean": 1.5},
+               events=[(1000.0, "a song with a very long name indeed.wav"), (3599.0, "🎤 microphone")]),
+        _lines(muted=True, priority="real-time (SCHED_RR 10)"),
+        _lines(level_db=-90.0, tempo=TempoReading(92.0, True, 90.0, 95.0)),
+    ]
+    labels = [[x.split("**")[1] for x in c] for c in cases]
+    for c in cases:
+        assert len(c) == READOUT_LINES, c
+        for line in c:  # short enough not to wrap in the panel (about 60 characters wide)
+            assert len(line.replace("**", "")) <= 58, line
+    assert all(lab == labels[0] for lab in labels), "the same lines in the same order whatever they say"
 
 
 def test_a_clipped_file_gets_a_note_not_an_error():
