@@ -313,7 +313,7 @@ class Studio:
                 self._set(g.robot_note, "content", md_text(self.robot.note))
                 self._set(g.robot_note, "visible", bool(self.robot.note))
 
-        wire_take(g, self.recorder, self._take_meta, robot_take=lambda m: robot_npz_bytes(robot_trajectory(m, self.robot.mode)),
+        wire_take(g, self.recorder, self._take_meta, robot_take=lambda m: robot_npz_bytes(robot_trajectory(m, self.robot.mode, self.robot.tracker)),
                   robot_available=self.robot.available, on_error=self._error)
 
     def _take_meta(self) -> dict[str, Any]:

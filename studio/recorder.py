@@ -187,7 +187,8 @@ def robot_npz_bytes(traj: dict[str, Any]) -> bytes:
         raise ValueError("the robot recorded no trajectory (is the robot mode off?)")
     names = np.asarray([str(n) for n in traj.get("joint_names", [])])
     buf = io.BytesIO()
-    np.savez(buf, qpos=qpos, joint_names=names, fps=np.asarray(50))
+    extra = {"controller": np.asarray(str(traj["controller"]))} if "controller" in traj else {}  # who made it
+    np.savez(buf, qpos=qpos, joint_names=names, fps=np.asarray(50), **extra)
     return buf.getvalue()
 
 

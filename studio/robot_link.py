@@ -19,6 +19,18 @@ TRACKERS = {"twist2": "learned (TWIST2), no harness", "id": "inverse dynamics + 
 DEFAULT_TRACKER = "twist2"
 
 
+def make_controller(tracker: str) -> tuple[Any, bool]:
+    """A fresh (policy, harness) for ``tracker`` (``TRACKERS``); ``robot.twist2.Twist2Error``
+    when the learned controller's ONNX file is missing or malformed."""
+    if tracker == "twist2":
+        from robot.twist2 import Twist2Policy
+
+        return Twist2Policy(), False
+    from robot.sim import InverseDynamicsPolicy
+
+    return InverseDynamicsPolicy(), True
+
+
 class RobotLink:
     """``reference``: a 50 Hz G1 reference file (an imported real dance, ``robot/<id>.npz`` of
     ``data import-g1moves``; ``reference_for(motion_path)`` finds it beside the body clip). The
@@ -45,18 +57,12 @@ class RobotLink:
 
     def _controller(self, tracker: str) -> tuple[Any, bool] | None:
         """(policy, harness) for ``tracker``; None (and ``note`` says why) when it cannot load."""
-        if tracker == "twist2":
-            try:
-                from robot.twist2 import Twist2Policy
-
-                return Twist2Policy(), False
-            except Exception as e:  # noqa: BLE001 - Twist2Error, ImportError: fall back, keep dancing
-                self.note = (f"The learned G1 controller could not be loaded ({type(e).__name__}: {e}); "
-                             "physics falls back to kinematic playback.")
-                return None
-        from robot.sim import InverseDynamicsPolicy
-
-        return InverseDynamicsPolicy(), True
+        try:
+            return make_controller(tracker)
+        except Exception as e:  # noqa: BLE001 - Twist2Error, ImportError: fall back, keep dancing
+            self.note = (f"The learned G1 controller could not be loaded ({type(e).__name__}: {e}); "
+                         "physics falls back to kinematic playback.")
+            return None
 
     def _start(self, mode: str) -> Any:
         ctl = self._controller(self.tracker)
@@ -160,13 +166,23 @@ class RobotLink:
             self.robot.stop()
 
 
-def robot_trajectory(motion: Any, mode: str) -> dict[str, Any]:
+def robot_trajectory(motion: Any, mode: str, tracker: str = DEFAULT_TRACKER) -> dict[str, Any]:
     """The G1's 50 Hz trajectory for a recorded take (``robot.run.run_robot``, deterministic):
-    ``{"qpos": (N, 36), "joint_names": [...], "fps": 50}``."""
+    ``{"qpos": (N, 36), "joint_names": [...], "fps": 50, "controller": "twist2, no harness"}``
+    (``controller`` "kinematic" outside physics). Physics uses ``tracker`` (``TRACKERS``), as
+    the live G1 did; a learned controller that cannot load gives a kinematic trajectory."""
     from robot.run import run_robot
 
-    res = run_robot(motion, mode="physics" if mode == "physics" else "kinematic")
-    return {"qpos": res.qpos, "joint_names": list(res.joint_names), "fps": int(res.fps)}
+    physics = mode == "physics"
+    policy, harness, label = None, True, "kinematic"
+    if physics:
+        try:
+            policy, harness = make_controller(tracker)
+            label = f"{tracker}, {'harness' if harness else 'no harness'}"
+        except Exception:  # noqa: BLE001 - as the live G1: no learned controller, kinematic
+            physics = False
+    res = run_robot(motion, mode="physics" if physics else "kinematic", harness=harness, policy=policy)
+    return {"qpos": res.qpos, "joint_names": list(res.joint_names), "fps": int(res.fps), "controller": label}
 
 
 def reference_for(motion_path: Any) -> Any:

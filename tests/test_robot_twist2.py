@@ -3,6 +3,7 @@ wrong observation is noticed, fall recovery, and the bad-ONNX path (clear error,
 back to kinematic)."""
 from __future__ import annotations
 
+import io
 import json
 
 import numpy as np
@@ -214,3 +215,16 @@ def test_human_page_has_a_twist2_no_harness_row(tmp_path, policy):
     assert rep["summary"]["human"]["harness_weight_share"] != 0.0
     table = (out / "human_dance_table.md").read_text()
     assert "| human (twist2, no harness) | 1 |" in table and "root dist. m" in table
+
+
+def test_the_studio_robot_download_says_which_controller_made_it():
+    from robot.synthetic import dance_motion
+    from studio.recorder import robot_npz_bytes
+    from studio.robot_link import robot_trajectory
+
+    mo = dance_motion(1.0, seed=2)
+    tr = robot_trajectory(mo, "physics")
+    assert tr["controller"] == "twist2, no harness" and tr["qpos"].shape[1] == 36
+    z = np.load(io.BytesIO(robot_npz_bytes(tr)))
+    assert str(z["controller"]) == "twist2, no harness"
+    assert robot_trajectory(mo, "kinematic")["controller"] == "kinematic"
