@@ -101,7 +101,7 @@ def first_look(path: str | Path, muted: bool = False) -> Path:
             if muted:
                 studio.set_muted(True)
                 time.sleep(float(studio.source.latency_s) + 4.0)  # the ease to rest, and the G1 after it
-            out = screenshot(studio, page, path, settle_s=8.0)
+            out = screenshot(studio, page, path, settle_s=8.0, timeout_s=600.0)
             browser.close()
     finally:
         studio.close()

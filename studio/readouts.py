@@ -122,10 +122,10 @@ class TempoReadout:
 def tempo_text(reading: TempoReading | None) -> str:
     """The tempo in words, in a text of one length whatever it says (the panel must not jump)."""
     if reading is None:
-        return "tempo: listening…"
+        return "listening…"
     if reading.sure:
         return f"about {reading.bpm:3.0f} beats per minute"
-    return f"tempo unsure ({reading.low:3.0f}–{reading.high:3.0f} bpm)"
+    return f"unsure ({reading.low:3.0f}–{reading.high:3.0f} bpm)"
 
 
 def song_position(music_time_s: float, events: Iterable[Any], length_s: float | None) -> float | None:
@@ -159,18 +159,17 @@ def _robot_lines(metrics: dict[str, float]) -> list[str]:
         bits.append(f"{metrics['sim_rtf']:3.0f}× real time")
     if "sim_delay_s" in metrics:
         bits.append(f"{metrics['sim_delay_s'] * 1e3:3.0f} ms late")
-    if metrics.get("frames_dropped"):
-        bits.append(f"{metrics['frames_dropped']:.0f} dropped")
     first = "**G1** " + (" · ".join(bits) if bits else "off")
+    dropped = f"{metrics['frames_dropped']:.0f} frames dropped" if metrics.get("frames_dropped") else ""
     if metrics.get("physics"):
         second = (f"**G1 physics** {metrics.get('falls', 0):.0f} falls · {metrics.get('tracking_error_rad', 0.0):.3f} rad · "
-                  f"{metrics.get('root_distance_m_mean', 0.0):.2f} m off the path")
+                  + (dropped or f"{metrics.get('root_distance_m_mean', 0.0):.2f} m off path"))
     else:
-        second = "**G1 physics** not running (kinematic or off)"
+        second = "**G1 physics** not running" + (f" · {dropped}" if dropped else " (kinematic or off)")
     return [first, second]
 
 
-def _event_text(t: float, label: str, width: int = 16) -> str:
+def _event_text(t: float, label: str, width: int = 12) -> str:
     label = str(label)
     return f"{clock_text(t)} {md_text(label if len(label) <= width else label[:width - 1] + '…')}"
 
@@ -215,8 +214,8 @@ def readout_lines(frame: Any, *, fps: float, metrics: dict[str, float], ticks: T
         f"**Engine latency** {latency_s * 1e3:3.0f} ms ({latency_frames:2d} frames; Window l)",
         (f"**Sound** delayed {sound_delay_s * 1e3:3.0f} ms to match the picture"
          if sound_delay_s is not None else "**Sound** none on this machine (no sound device)"),
-        f"**Engine tick** median {t['p50']:4.1f} ms · p99 {t['p99']:4.1f} ms (frame {BUDGET_MS:.1f} ms)",
-        f"**Over the frame** {t['window_over']} of the last {t['window']} ticks · {share:.1f} % in all",
+        f"**Engine tick** median {t['p50']:4.1f} · p99 {t['p99']:4.1f} ms (frame {BUDGET_MS:.1f})",
+        f"**Over the frame** {t['window_over']} of the last {t['window']} · {share:.1f} % in all",
         f"**Frames** {fps:2.0f} shown per second · {ticks.skipped} music frames skipped",
         f"**Engine thread** {thread}",
         f"**Music** {music}",

@@ -56,9 +56,9 @@ def test_the_tempo_readout_steadies_a_flicker_and_doubts_a_jump():
         r.add(61.5, song_start=0)
     got = r.read()
     assert not got.sure and got.low < 62 < 90 < got.high
-    assert tempo_text(got) == "tempo unsure ( 62– 95 bpm)"
+    assert tempo_text(got) == "unsure ( 62– 95 bpm)"
     r.add(120.0, song_start=900)  # a new song: it listens again
-    assert r.read() is None and tempo_text(None) == "tempo: listening…"
+    assert r.read() is None and tempo_text(None) == "listening…"
 
 
 def test_the_tempo_texts_are_one_length():
@@ -115,8 +115,8 @@ def test_the_readouts_keep_one_shape_so_the_panel_does_not_move():
     labels = [[x.split("**")[1] for x in c] for c in cases]
     for c in cases:
         assert len(c) == READOUT_LINES, c
-        for line in c:  # short enough not to wrap in the panel (about 60 characters wide)
-            assert len(line.replace("**", "")) <= 58, line
+        for line in c:  # short enough not to wrap in the panel (about 55 characters of its font)
+            assert len(line.replace("**", "")) <= 52, line
     assert all(lab == labels[0] for lab in labels), "the same lines in the same order whatever they say"
 
 
