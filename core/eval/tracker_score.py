@@ -339,15 +339,16 @@ def table_markdown(res: dict[str, Any], title: str = "") -> str:
 # Variants of the project's tracker under study (``BeatTracker`` arguments), each scored as its
 # own row; docs/experiments/beat-tracker-scores.md keeps every row measured.
 VARIANTS: dict[str, dict] = {
-    "fresh_start": {"fresh_start": True},  # the stream's start read as a new song's
-    "refine": {"refine": True},  # the period refined within 6 % on the comb of 4 multiples
-    "low_weight_0.5": {"low_weight": 0.5},  # kick / bass bands counted once more, half weight
-    "tightness_50": {"tightness": 50.0},  # a looser beat path
-    "tightness_200": {"tightness": 200.0},  # a stiffer one
-    # on top of fresh_start (the first change that won):
-    "fresh_comb3": {"fresh_start": True, "comb_steady": 3},  # the steady tempo on the comb of 1-3 periods
-    "fresh_keep0.97": {"fresh_start": True, "ac_keep": 0.97},  # a longer tempo memory (~4 s time constant)
-    "fresh_keep0.99": {"fresh_start": True, "ac_keep": 0.99},  # ~13 s
+    # measured against the tracker as it was (fresh_start off, the default until it won):
+    "no_fresh_start": {"fresh_start": False},  # the tracker before: the start read through an 8-s window
+    "refine": {"fresh_start": False, "refine": True},  # the period refined within 6 % on a 4-multiple comb
+    "low_weight_0.5": {"fresh_start": False, "low_weight": 0.5},  # kick / bass bands once more, half weight
+    "tightness_50": {"fresh_start": False, "tightness": 50.0},  # a looser beat path
+    "tightness_200": {"fresh_start": False, "tightness": 200.0},  # a stiffer one
+    # on top of fresh_start (shipped):
+    "fresh_comb3": {"comb_steady": 3},  # the steady tempo on the comb of 1-3 periods
+    "fresh_keep0.97": {"ac_keep": 0.97},  # a longer tempo memory (~4 s time constant)
+    "fresh_keep0.99": {"ac_keep": 0.99},  # ~13 s
 }
 
 
