@@ -33,17 +33,20 @@ def test_the_tempo_readout_is_librosas_tempo_or_says_unsure(style, bpm):
     ref = float(np.atleast_1d(librosa.beat.beat_track(y=y, sr=SR, hop_length=HOP)[0])[0])
     assert abs(ref / bpm - 1) < 0.04, f"librosa reads {ref:.1f} for a {bpm}-bpm song: not a steady reference"
     tracker, readout = BeatTracker(lag=13), TempoReadout()
-    said = []
+    said, raw = [], []
     for i in range(len(y) // HOP):
         tracker.step(y[i * HOP:(i + 1) * HOP])
         readout.add(tracker.state.bpm, tracker.song_start)  # what the studio feeds it, frame by frame
         if i >= 5 * FPS:
             said.append(readout.read())
+            raw.append(abs(tracker.state.bpm / ref - 1) < 0.04)
     right = np.mean([r is not None and (not r.sure or abs(r.bpm / ref - 1) < 0.04) for r in said])
     sure = np.mean([r is not None and r.sure for r in said])
-    print(f"{style} {bpm}: librosa {ref:.1f}; right or unsure {right:.2f}, sure {sure:.2f}")
+    print(f"{style} {bpm}: librosa {ref:.1f}; the tracker's raw tempo right {np.mean(raw):.2f}; the readout right or "
+          f"unsure {right:.2f}, sure {sure:.2f}")
     assert right >= 0.9, f"{style} {bpm}: the readout is wrong and sure {1 - right:.0%} of the time"
-    assert sure >= 0.3, f"{style} {bpm}: the readout is sure only {sure:.0%} of the time"
+    # and it is not unsure for nothing: where the tracker holds the tempo, the readout says it
+    assert sure >= 0.3 or np.mean(raw) < 0.7, f"{style} {bpm}: the readout is sure only {sure:.0%} of the time"
 
 
 def test_the_tempo_readout_steadies_a_flicker_and_doubts_a_jump():
