@@ -17,5 +17,10 @@ Run it with ``discoforcing studio`` or ``python -m studio.app``. The modules, ea
 - ``browser``   the page in headless Chromium (Playwright): opening it, screenshots;
 - ``ticklog``   per-tick wall, CPU and run-queue wait of the engine thread, and their summary;
 - ``bench``     ``python -m studio.bench``: the tick budget with 0, 1 and 4 pages open;
-- ``soak``      an hour of one page and a scripted user (``python -m studio.bench --soak``).
+- ``soak``      an hour of one page and a scripted user (``python -m studio.bench --soak``);
+- ``wander``    an hour of the studio driven through its own calls: how far the dancer strays,
+                where each exported take starts (``python -m studio.wander``);
+- ``figures``   the README's figures, each rendered from ``docs/figures.json`` (one record);
+- ``controls_text`` each control's words, one place for the page's hint and the README's row;
+- ``avsync``    what you hear against what you see, through a real sound server and page.
 """
