@@ -4,6 +4,11 @@
 ``motion/<clip>.npz`` (the DESIGN.md schema plus per-frame annotations) and ``index.json``.
 Splits are by track: a val or test clip's music was never heard in train (each track has
 its own seed and spec). The same arguments give a byte-identical directory.
+
+With ``moves`` (a folder of real dance, e.g. G1 Moves as ``data import-g1moves`` writes it),
+the dancers dance people's moves (``core.data.human_moves``, the motion-graph choreographer)
+from that folder's ``train`` split only; without it, the procedural move library
+(``core.data.choreo``), the baseline.
 """
 from __future__ import annotations
 
@@ -18,9 +23,31 @@ import numpy as np
 from core.data.synth import FPS, SR, STYLE_NAMES, SECTIONS, Track, random_spec, spec_from_plan, synthesize_track
 
 LICENCE = "generated (project synthesizer)"
+_LIBRARIES: dict[str, Any] = {}  # moves folder -> MoveLibrary, one per process
 
 
-def _plan(minutes: float, seed: int, dancers: int) -> list[dict[str, Any]]:
+def move_library(moves: str | Path):
+    """The real-dance move library of ``moves`` (its ``train`` split), loaded once per process."""
+    from core.data.human_moves import MoveLibrary
+
+    key = str(Path(moves).resolve())
+    if key not in _LIBRARIES:
+        _LIBRARIES[key] = MoveLibrary.load(moves, "train")
+    return _LIBRARIES[key]
+
+
+def dance(ann, dancer, seed: int, moves: str | Path | None = None):
+    """The choreographer of a corpus: people's moves from ``moves`` when given, else the procedural library."""
+    from core.data.choreo import choreograph
+
+    if moves is None:
+        return choreograph(ann, dancer, seed=seed)
+    from core.data.human_moves import choreograph_human
+
+    return choreograph_human(ann, move_library(moves), dancer, seed=seed)
+
+
+def _plan(minutes: float, seed: int, dancers: int, moves: str | None = None) -> list[dict[str, Any]]:
     """Tracks to make: id, track seed, seconds, style, split (deterministic in ``seed``)."""
     rng = np.random.default_rng([int(seed), 0xC0EB])
     order = [STYLE_NAMES[i] for i in rng.permutation(len(STYLE_NAMES))]
@@ -29,7 +56,8 @@ def _plan(minutes: float, seed: int, dancers: int) -> list[dict[str, Any]]:
         secs = float(np.round(rng.uniform(20.0, 40.0), 1))
         split = "val" if i % 10 == 3 else ("test" if i % 10 == 7 else "train")
         out.append({"track": f"s{seed}_t{i:05d}", "track_seed": int(seed) * 1_000_003 + i, "seconds": secs,
-                    "style": order[i % len(order)], "split": split, "index": i, "dancers": dancers})
+                    "style": order[i % len(order)], "split": split, "index": i, "dancers": dancers,
+                    "moves": moves})
         total += secs * dancers
         i += 1
     return out
@@ -67,7 +95,7 @@ def _make_track(job: dict[str, Any], out: str) -> list[dict[str, Any]]:
     import torch
 
     torch.set_num_threads(1)
-    from core.data.choreo import Annotations, choreograph, random_dancer
+    from core.data.choreo import Annotations, random_dancer
 
     out_p = Path(out)
     spec = random_spec(job["track_seed"], job["seconds"], job["style"])
@@ -79,7 +107,7 @@ def _make_track(job: dict[str, Any], out: str) -> list[dict[str, Any]]:
     for d in range(job["dancers"]):
         cid = f"{job['track']}_d{d}"
         dancer = random_dancer(job["track_seed"] * 31 + d)
-        ch = choreograph(ann, dancer, seed=job["track_seed"] + 17 * d)
+        ch = dance(ann, dancer, job["track_seed"] + 17 * d, job.get("moves"))
         m = ch.motion
         m.audio = f"../{audio_rel}"
         m.meta.update({"clip": cid, "track": job["track"], "split": job["split"], "style": tr.main_style,
@@ -95,15 +123,20 @@ def _make_track(job: dict[str, Any], out: str) -> list[dict[str, Any]]:
     return entries
 
 
-def synth_corpus(out_dir: str | Path, minutes: float, seed: int = 0, jobs: int = 1, dancers: int = 1) -> dict[str, Any]:
-    """Write a synthetic corpus of about ``minutes`` of motion; returns a report."""
+def synth_corpus(out_dir: str | Path, minutes: float, seed: int = 0, jobs: int = 1, dancers: int = 1,
+                 moves: str | Path | None = None) -> dict[str, Any]:
+    """Write a synthetic corpus of about ``minutes`` of motion; returns a report. ``moves``: a
+    folder of real dance whose ``train`` takes the dancers' moves are cut from (module doc)."""
     if minutes <= 0:
         raise ValueError("minutes must be > 0")
+    if moves is not None:
+        moves = str(Path(moves).resolve())
+        lib = move_library(moves)  # fails here, before any work, on a bad folder
     t0 = time.perf_counter()
     out = Path(out_dir)
     (out / "audio").mkdir(parents=True, exist_ok=True)
     (out / "motion").mkdir(parents=True, exist_ok=True)
-    plan = _plan(minutes, seed, dancers)
+    plan = _plan(minutes, seed, dancers, moves)
     if jobs > 1:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
@@ -115,7 +148,9 @@ def synth_corpus(out_dir: str | Path, minutes: float, seed: int = 0, jobs: int =
     clips = sorted((e for r in results for e in r), key=lambda e: e["id"])
     index = {"version": 1, "fps": FPS, "sr": SR, "source": "synth",
              "generator": {"name": "core.data.corpus.synth_corpus", "minutes": minutes, "seed": int(seed),
-                           "dancers": dancers},
+                           "dancers": dancers, "choreographer": "procedural" if moves is None else "human_moves",
+                           **({} if moves is None else {"moves": moves, "move_takes": lib.take_names,
+                                                        "move_units": len(lib.units)})},
              "clips": clips}
     (out / "index.json").write_text(json.dumps(index, indent=1, sort_keys=True) + "\n")
     by_split: dict[str, int] = {}

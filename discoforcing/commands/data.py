@@ -17,6 +17,9 @@ def register(subparsers) -> None:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--jobs", type=int, default=1)
     s.add_argument("--dancers", type=int, default=1, help="dancers per track")
+    s.add_argument("--moves", default=None,
+                   help="a folder of real dance (G1 Moves after `data import-g1moves`): the dancers dance moves cut from "
+                        "its train takes; without it, the procedural move library")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=_synth)
 
@@ -99,7 +102,7 @@ def register(subparsers) -> None:
 def _synth(args: argparse.Namespace) -> int:
     from core.data.corpus import synth_corpus
 
-    emit(synth_corpus(args.out, args.minutes, args.seed, jobs=args.jobs, dancers=args.dancers), args.json)
+    emit(synth_corpus(args.out, args.minutes, args.seed, jobs=args.jobs, dancers=args.dancers, moves=args.moves), args.json)
     return 0
 
 
