@@ -22,6 +22,11 @@ of dance. The real dance is split by clip, never by window, so no take is on bot
 Features are z-scored with the reference's mean and spread; columns constant over the
 reference are left out (as ``evaluate_dirs(flat_columns='drop')``). ``fid_k_in_place`` removes
 every clip's horizontal root travel first (the kinetic features weigh travel heavily).
+
+FID at a hundred windows is biased by the sample size, so every row also has KID_k / KID_g
+(``core.eval.sample_stats.kid``, unbiased at any size) and a 90 % bootstrap interval over the
+set's clips for FID_k and KID_k; and the movement figures of ``core.eval.movement`` (speed, foot
+speed, pose spread, hand range) of every set, the real halves among them.
 """
 from __future__ import annotations
 
@@ -36,6 +41,8 @@ from core.data.index import corpus_clips
 from core.eval import metrics as M
 from core.eval.evaluate import in_place, list_clips, load_joints
 from core.eval.features import kinetic_features
+from core.eval.movement import movement_table
+from core.eval.sample_stats import bootstrap, kid
 from core.timebase import FPS
 
 WINDOW_S = 10.0
@@ -130,12 +137,27 @@ def _div(pred: np.ndarray, ref: np.ndarray) -> float | None:
     return float(M.average_pairwise_distance(p))
 
 
+def _kid(pred: np.ndarray, ref: np.ndarray) -> float | None:
+    keep = np.where(ref.std(axis=0) > 0)[0]
+    if len(pred) < 2 or len(ref) < 2:
+        return None
+    r, p = M.normalize_by_gt(ref[:, keep], pred[:, keep])
+    return kid(p, r)
+
+
 def distance(pred: WindowSet, ref: WindowSet) -> dict[str, Any]:
-    """FID_k, FID_g, Div_k, Div_g (of ``pred``, in the reference's z-scores) and FID_k in place."""
+    """FID_k, FID_g, Div_k, Div_g (of ``pred``, in the reference's z-scores), FID_k in place, KID_k, KID_g."""
     return {"fid_k": _fid(pred.kinetic, ref.kinetic), "fid_g": _fid(pred.geometric, ref.geometric),
             "div_k": _div(pred.kinetic, ref.kinetic), "div_g": _div(pred.geometric, ref.geometric),
             "fid_k_in_place": _fid(pred.kinetic_in_place, ref.kinetic_in_place),
+            "kid_k": _kid(pred.kinetic, ref.kinetic), "kid_g": _kid(pred.geometric, ref.geometric),
             "windows": int(len(pred.kinetic)), "clips": int(len(np.unique(pred.clip)))}
+
+
+def intervals(pred: WindowSet, ref: WindowSet, n_boot: int = 200, seed: int = 0) -> dict[str, Any]:
+    """90 % bootstrap intervals (over ``pred``'s clips) of FID_k and KID_k against ``ref``."""
+    return {"fid_k": bootstrap(lambda f: _fid(f, ref.kinetic), pred.kinetic, pred.clip, n_boot, seed),
+            "kid_k": bootstrap(lambda f: _kid(f, ref.kinetic), pred.kinetic, pred.clip, n_boot, seed)}
 
 
 def _clip_split(real_dir: Path, real: WindowSet) -> tuple[np.ndarray, np.ndarray]:
@@ -162,9 +184,15 @@ def human_distance(real_dir: str | Path, sets: dict[str, tuple[str | Path, str |
         ws, w = featurize(name, set_files(folder, split), window_s)
         feats[name] = ws
         warns += w
-    rows = {"real (held-out half)": {**distance(held, ref), "vs_all_real": None, "seconds": round(held.seconds, 1)}}
+    rows = {"real (held-out half)": {**distance(held, ref), "vs_all_real": None, "seconds": round(held.seconds, 1),
+                                     "interval": intervals(held, ref, seed=seed)}}
     for name, ws in feats.items():
-        rows[name] = {**distance(ws, ref), "vs_all_real": distance(ws, real), "seconds": round(ws.seconds, 1)}
+        rows[name] = {**distance(ws, ref), "vs_all_real": distance(ws, real), "seconds": round(ws.seconds, 1),
+                      "interval": intervals(ws, ref, seed=seed)}
+    real_files = {c.motion.stem: c.motion for c in corpus_clips(real_dir, None, require_audio=False)}
+    movement = movement_table({"real (reference half)": [real_files[real.clips[i]] for i in ref_c],
+                               "real (held-out half)": [real_files[real.clips[i]] for i in held_c],
+                               **{name: set_files(folder, split) for name, (folder, split) in sets.items()}})
     # the same over random halvings of the real takes
     rng = np.random.default_rng(seed)
     n = len(real.clips)
@@ -185,7 +213,7 @@ def human_distance(real_dir: str | Path, sets: dict[str, tuple[str | Path, str |
     return {"real": str(real_dir), "window_s": window_s, "reference": {"clips": int(len(ref_c)), "windows": int(len(ref.kinetic)),
                                                                          "seconds": round(ref.seconds, 1)},
             "div_reference": {"div_k": _div(ref.kinetic, ref.kinetic), "div_g": _div(ref.geometric, ref.geometric)},
-            "rows": rows, "resampled": resampled, "n_splits": n_splits, "seed": seed,
+            "rows": rows, "resampled": resampled, "n_splits": n_splits, "seed": seed, "movement": movement,
             "sets": {k: {"folder": str(v[0]), "split": v[1]} for k, v in sets.items()}, "warnings": warns}
 
 
@@ -210,14 +238,31 @@ def markdown(res: dict[str, Any], command: str = "", commit: str = "", notes: tu
         "The first row is the other half (held out, never seen by the reference): the split-half floor. A set at",
         "the floor is as human as these features, at this sample size, can tell.",
         "",
-        "| set | takes / clips | windows | FID_k | FID_g | FID_k in place | Div_k | Div_g | FID_k / FID_g vs all real takes |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| set | takes / clips | windows | FID_k [90 % interval] | KID_k [90 % interval] | FID_g | KID_g | FID_k in place "
+        "| Div_k | Div_g | FID_k / FID_g vs all real takes |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in res["rows"].items():
         va = r.get("vs_all_real")
         vs = "(reference)" if va is None else f"{_f(va['fid_k'])} / {_f(va['fid_g'])}"
-        lines.append(f"| {name} | {r['clips']} | {r['windows']} | {_f(r['fid_k'])} | {_f(r['fid_g'])} "
+        iv = r.get("interval") or {}
+        ci = lambda k, nd=2: "" if not iv.get(k) else f" [{iv[k]['lo']:.{nd}f}, {iv[k]['hi']:.{nd}f}]"
+        lines.append(f"| {name} | {r['clips']} | {r['windows']} | {_f(r['fid_k'])}{ci('fid_k')} "
+                     f"| {_f(r.get('kid_k'), 3)}{ci('kid_k', 3)} | {_f(r['fid_g'])} | {_f(r.get('kid_g'), 3)} "
                      f"| {_f(r['fid_k_in_place'])} | {_f(r['div_k'])} | {_f(r['div_g'])} | {vs} |")
+    if res.get("movement"):
+        mv = res["movement"]
+        base = mv.get("real (reference half)")
+        lines += ["", "How much each set moves (`core/eval/movement.py`: root-relative joints, median over clips; in",
+                  "brackets, the difference from the real reference half):", "",
+                  "| set | clips | mean joint speed, m/s | mean foot speed, m/s | pose spread, m | hand height range (5-95 %), m |",
+                  "|---|---|---|---|---|---|"]
+        for name, m in mv.items():
+            cells = []
+            for k in ("joint_speed", "foot_speed", "pose_spread", "hand_range"):
+                rel = "" if base is None or name == "real (reference half)" else f" ({100 * (m[k] / base[k] - 1):+.0f} %)"
+                cells.append(f"{m[k]:.3f}{rel}")
+            lines.append(f"| {name} | {m['clips']} | " + " | ".join(cells) + " |")
     dr = res["div_reference"]
     lines += ["", f"Div of the reference half itself: Div_k {_f(dr['div_k'])}, Div_g {_f(dr['div_g'])}.", "",
               f"Over {res['n_splits']} random halvings of the real takes (seed {res['seed']}; each time the reference is",
