@@ -87,6 +87,9 @@ RESULTS: tuple[tuple[str, str, str], ...] = (
     ("the studio for an hour, one browser, a scripted user", "memory +{soak_rss_mb} MB after the first 10 min; tick p50 "
      "{soak_tick_p50_ms} ms, p99 {soak_tick_p99_ms} ms; no tick over two frames, no music frame skipped, no error "
      "([record](docs/experiments/studio_soak.md))", "`python -m studio.bench --soak 60 --out soak.json`"),
+    ("the studio for an hour, {wander_switches} switches, mutes, uploads", "the dancer strays up to {wander_max_m} m from where it "
+     "began; each of the {wander_takes} exported takes starts {take_start_cm} cm from the origin, facing +z, its BVH and .npz "
+     "agreeing ([record](docs/experiments/takes-and-wander.md))", "`python -m studio.wander --minutes 60 --out wander.json`"),
     ("what you hear against what you see", "the pose arrives {avsync_ms} ms after its sound (medians of two runs; a frame is 33 ms)",
      "`python -m studio.avsync` ([record](docs/experiments/av-sync.md))"),
 )
