@@ -40,10 +40,15 @@ test: $(BIN)/.installed system-deps
 test-all: $(BIN)/.installed system-deps
 	$(BIN)/python -m pytest -q -m '' $(PYTEST_ARGS)
 
-# The shipped checkpoint, from scratch: corpus -> VAE -> VQ-PAE -> DF (both encoders) -> the
-# rollout fine-tune of df_vqpae -> AR baseline. About 70 minutes on a 2-core CPU (stages are
-# wall-clock budgeted; a GPU trains more steps in the same budget: add DEVICE=cuda).
+# The shipped checkpoint, from scratch: real dance -> corpus (people's moves on synthesized
+# music) -> VAE -> VQ-PAE -> DF (both encoders) -> the rollout fine-tune of df_vqpae -> AR
+# baseline. About 70 minutes on a 2-core CPU (stages are wall-clock budgeted; a GPU trains more
+# steps in the same budget: add DEVICE=cuda). MOVES is the G1 Moves folder (CC BY 4.0, published
+# at github.com/experientialtech/g1-moves); only its train half enters the corpus.
+# MOVES=procedural makes the procedural-move corpus of earlier releases (the baseline).
 DEVICE ?= auto
+MOVES ?=
+BUDGET ?= 1.0
 # RECORDED=1 adds recorded songs (Debian game-music packages, fetched into data/music, never
 # committed) to the corpus: the train packages join training, nexuiz-music and
 # fretsonfire-songs-muldjord are held out as split recorded_test. The shipped checkpoint was
@@ -54,11 +59,19 @@ CKPT_FILES := vae.safetensors vae.json feature_norm.safetensors latent_norm.safe
 	music.safetensors music.json df_vqpae.safetensors df_vqpae.json df_librosa.safetensors df_librosa.json \
 	ar.safetensors ar.json
 checkpoint: $(BIN)/.installed
-	$(BIN)/discoforcing data synth --out data/corpus --minutes 60 --seed 0 --jobs 2
+	@if [ -z "$(MOVES)" ]; then \
+	  echo "make checkpoint needs real dance to cut moves from: MOVES=DIR, the G1 Moves folder"; \
+	  echo "(CC BY 4.0, published at github.com/experientialtech/g1-moves; its dance/ CSVs are what is read)."; \
+	  echo "MOVES=procedural trains on the procedural move library instead (the baseline)."; exit 2; fi
+	@if [ "$(MOVES)" = procedural ]; then \
+	  $(BIN)/discoforcing data synth --out data/corpus --minutes 60 --seed 0 --jobs 2; \
+	else \
+	  $(BIN)/discoforcing data import-g1moves --src "$(MOVES)" --out data/g1moves && \
+	  $(BIN)/discoforcing data synth --out data/corpus --minutes 60 --seed 0 --jobs 2 --moves data/g1moves; fi
 	@if [ "$(RECORDED)" = 1 ]; then \
 	  $(BIN)/discoforcing data fetch-music --cache data/music && \
 	  $(BIN)/discoforcing data import-music --src data/music --out data/corpus --append --test-split recorded_test --jobs 2; fi
-	$(BIN)/discoforcing train all --data data/corpus --out runs/default --preset default --device $(DEVICE)
+	$(BIN)/discoforcing train all --data data/corpus --out runs/default --preset default --device $(DEVICE) --budget-scale $(BUDGET)
 	mkdir -p assets/checkpoints/default docs/training
 	cd runs/default && cp $(CKPT_FILES) ../../assets/checkpoints/default/
 	cp runs/default/music_metrics.json docs/training/music.json

@@ -55,17 +55,28 @@ def contact_sheet(joints: np.ndarray, beats: np.ndarray, out: str | Path, title:
             if row == 0:
                 ax.text(i * step, -0.12, ("beat %d" % (start_beat + i // 2)) if i % 2 == 0 else "+", ha="center",
                         fontsize=7)
-        ax.axhline(0, color="0.6", lw=0.8)
-        ax.set_aspect("equal")
-        ax.set_xlim(-0.6, (len(frames) - 1) * step + 0.6)
-        ax.set_ylim(-0.2, 2.1)
-        ax.axis("off")
-        ax.set_title(("front view  " if view == "front" else "side view (facing right)  ") + (title if row == 0 else ""),
-                     fontsize=9, loc="left")
+        _floor_axis(ax, len(frames), step,
+                    ("front view  " if view == "front" else "side view (facing right)  ") + (title if row == 0 else ""))
+    return _save(fig, out, 90)
+
+
+def _floor_axis(ax, n_poses: int, step: float, title: str) -> None:
+    """The floor line, equal axes around ``n_poses`` poses ``step`` apart, the title."""
+    ax.axhline(0, color="0.6", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_xlim(-0.6, (n_poses - 1) * step + 0.6)
+    ax.set_ylim(-0.2, 2.1)
+    ax.axis("off")
+    ax.set_title(title, fontsize=9, loc="left")
+
+
+def _save(fig, out: str | Path, dpi: int) -> Path:
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
+    fig.savefig(out, dpi=dpi)
     plt.close(fig)
     return out
 
@@ -92,3 +103,29 @@ def corpus_sheets(data_dir: str | Path, out_dir: str | Path, n_beats: int = 8) -
     if not done:
         raise ValueError(f"{data_dir}: no clip with enough beats for a contact sheet")
     return {"sheets": done}
+
+
+def side_by_side_sheet(rows: list[tuple[str, np.ndarray, np.ndarray]], out: str | Path, n_beats: int = 8,
+                       skip_beats: int = 4) -> Path:
+    """One front-view strip per row (label, joints, beat frames), poses on every half beat of
+    ``n_beats`` beats after the first ``skip_beats``: sets of dance side by side, one sheet."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not rows:
+        raise ValueError("side_by_side_sheet needs at least one row")
+    step = 0.75
+    n = 2 * n_beats + 1
+    fig, axes = plt.subplots(len(rows), 1, figsize=(max(6, 0.62 * n), 2.5 * len(rows)), squeeze=False)
+    for ax, (label, joints, beats) in zip(axes[:, 0], rows):
+        b = np.asarray(beats, dtype=np.int64)
+        b = b[b < len(joints)][skip_beats:skip_beats + n_beats + 1]
+        frames = [int(x) for i in range(len(b) - 1) for x in (b[i], (b[i] + b[i + 1]) // 2)] + [int(b[-1])] if len(b) > 1 else []
+        if frames:
+            J = joints[frames] - np.array([joints[frames][:, 0, 0].mean(), 0.0, joints[frames][:, 0, 2].mean()])
+            for i in range(len(frames)):
+                _draw(ax, J[i], i * step, "front", alpha=1.0 if i % 2 == 0 else 0.45)
+        _floor_axis(ax, n, step, label)
+    return _save(fig, out, 80)
