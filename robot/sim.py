@@ -390,7 +390,10 @@ class G1Sim:
         if self.mode == "physics":
             ref, ref_contacts = self._contact_reference(ref)
         if not self._started:
-            self.reset(ref)
+            # a policy that asks for it (robot.twist2, start_standing) starts standing on the
+            # floor and eases into the first frame instead of being dropped onto it
+            starts_standing = self.mode == "physics" and getattr(self.policy, "start_standing", False)
+            self.reset(self._recovery_pose(ref)[0] if starts_standing else ref)
             self._hist.clear()
         self._hist.append((ref, ref_contacts))
         ref, ref_vel, ref_acc, ref_contacts = self._tracked()

@@ -28,6 +28,12 @@ What the product adds around it (none of it changes the network's interface):
 - **Standing pose** (``standing_pose``): where ``G1Sim`` resets the robot after a fall: the
   trained default pose, feet on the floor, at the reference's position and heading.
 
+Options measured and left off by default (``docs/experiments/twist2.md``: on the 28 G1 Moves takes
+none beats the default on falls, joint error and root distance at once): a causal acceleration
+limiter on the reference joints (``joint_acc_max``, cuts the retargeter's one-sample shoulder
+flips), a position deadband in the outer loop (``OuterLoop.deadband_m``), and starting a take from
+the standing pose instead of its first frame (``start_standing``).
+
 A missing or malformed ONNX file raises ``Twist2Error`` with a message naming the file and
 the problem (callers such as the studio fall back to kinematic mode on it).
 """
@@ -95,6 +101,7 @@ class OuterLoop:
     vel_gain: float = 0.0  # velocity-error feedback: + vel_gain * (v_ref - v_robot, low-passed)
     vel_tau_s: float = 0.5  # low-pass time constant of the robot's measured velocity
     ref_vel_tau_s: float = 0.0  # > 0: low-pass the reference's root velocity and yaw rate (causal, first order)
+    deadband_m: float = 0.0  # position error up to this is left alone (the correction acts on |e| - deadband)
 
 
 NO_OUTER_LOOP = OuterLoop(0.0, 0.0, 0.0, 0.0, 0.0)
@@ -208,13 +215,20 @@ class Twist2Policy:
     native_pd = True  # plain PD, no feed-forward: G1Sim may let MuJoCo's servos run it
 
     def __init__(self, onnx_path: str | Path | None = None, outer_loop: OuterLoop = OuterLoop(),
-                 ease_s: float = EASE_S, joint_order: np.ndarray | None = None, g1: G1 | None = None):
+                 ease_s: float = EASE_S, joint_order: np.ndarray | None = None, g1: G1 | None = None,
+                 joint_acc_max: float = 0.0, start_standing: bool = False):
         self.onnx_path = Path(onnx_path) if onnx_path is not None else TWIST2_ONNX
         self.session = load_session(self.onnx_path)
         self._in = self.session.get_inputs()[0].name
         self.sim_g1 = load_twist2_g1(harness=True) if g1 is None else g1
         self.outer_loop = outer_loop
         self.ease_s = float(ease_s)
+        if joint_acc_max < 0.0:
+            raise ValueError(f"joint_acc_max must be >= 0 (0: off), got {joint_acc_max}")
+        self.joint_acc_max = float(joint_acc_max)
+        self.start_standing = bool(start_standing)
+        self._jq: np.ndarray | None = None
+        self._jv = np.zeros(NUM_ACTIONS)
         self.joint_order = np.arange(NUM_ACTIONS) if joint_order is None else np.asarray(joint_order, dtype=int)
         if sorted(self.joint_order.tolist()) != list(range(NUM_ACTIONS)):
             raise ValueError("joint_order must be a permutation of the 29 joints")
@@ -240,6 +254,8 @@ class Twist2Policy:
         self._t_since_reset = 0.0
         self._v_robot = np.zeros(2)
         self._v_ref = np.zeros(4)
+        self._jq = None
+        self._jv = np.zeros(NUM_ACTIONS)
 
     def act(self, obs: Observation, reference: Reference) -> np.ndarray:
         x = self.observation(obs, reference)
@@ -268,6 +284,9 @@ class Twist2Policy:
         self._v_robot = (1.0 - a) * self._v_robot + a * obs.qvel[:2]
         if ol.pos_gain != 0.0 or ol.vel_gain != 0.0:
             e = ref[:2] - obs.qpos[:2]
+            if ol.deadband_m > 0.0:
+                ne = float(np.linalg.norm(e))
+                e = e * (max(0.0, ne - ol.deadband_m) / ne) if ne > 0.0 else e
             corr = ol.pos_gain * e + ol.vel_gain * (v_world[:2] - self._v_robot)
             n = float(np.linalg.norm(corr))
             if n > ol.pos_max:
@@ -281,7 +300,7 @@ class Twist2Policy:
             c, s = math.cos(-dyaw), math.sin(-dyaw)
             v_world = np.array([c * v_world[0] - s * v_world[1], s * v_world[0] + c * v_world[1], v_world[2]])
         v_local = _quat_rotate_inverse(rq, v_world)
-        target = np.concatenate([[ref[2], r_ref, p_ref], ref[7:]])
+        target = np.concatenate([[ref[2], r_ref, p_ref], self._limited_joints(ref[7:])])
         w = _smoothstep(self._t_since_reset / self.ease_s) if self.ease_s > 0 else 1.0
         if w < 1.0 and self._ease_from is not None:
             target = (1.0 - w) * self._ease_from + w * target
@@ -293,6 +312,30 @@ class Twist2Policy:
         cmd[6:] = target[3:]
         self.last_command = cmd
         return cmd
+
+    def _limited_joints(self, q_ref: np.ndarray) -> np.ndarray:
+        """The reference joint angles through a causal acceleration and velocity limiter
+        (``joint_acc_max`` rad/s^2, the motors' velocity limits): the spikes of a retargeted take
+        (1000 rad/s^2 at the 99th percentile on J_Dance5_Hype) are cut, a reachable reference
+        passes unchanged. Off (the reference as it is) when ``joint_acc_max`` is 0."""
+        if self.joint_acc_max <= 0.0:
+            return q_ref
+        dt = 1.0 / REF_HZ
+        if self._jq is None:
+            self._jq = np.array(q_ref, dtype=np.float64)
+            self._jv = np.zeros(NUM_ACTIONS)
+            return self._jq.copy()
+        e = q_ref - self._jq
+        # the fastest speed from which it can still stop on the target at this deceleration in
+        # whole 50 Hz steps (no overshoot of a jump); a nearer target is reached in one step
+        ad = self.joint_acc_max * dt
+        v_stop = ad * (np.sqrt(2.0 * np.abs(e) / (ad * dt) + 0.25) - 0.5)
+        v_want = np.clip(e / dt, -v_stop, v_stop)
+        dv = np.clip(v_want - self._jv, -ad, ad)
+        vlim = self.sim_g1.velocity_limit
+        self._jv = np.clip(self._jv + dv, -vlim, vlim)
+        self._jq = self._jq + self._jv * dt
+        return self._jq.copy()
 
     def proprioception(self, obs: Observation) -> np.ndarray:
         """The 92-wide proprioception of the robot state in ``obs``."""

@@ -121,6 +121,38 @@ def test_a_fall_is_counted_and_the_robot_stands_again(policy):
     assert sim.metrics.falls == 1 and sim.data.qpos[2] > 0.7
 
 
+def test_joint_reference_limiter_cuts_a_jump_and_passes_a_smooth_reference(policy):
+    lim = Twist2Policy(joint_acc_max=200.0, g1=policy.sim_g1)
+    t = np.arange(100) / REF_HZ
+    smooth = DEFAULT_Q[None, :] + 0.2 * np.sin(2 * np.pi * 0.5 * t)[:, None]  # 2 rad/s^2 at most
+    out = np.array([lim._limited_joints(q) for q in smooth])
+    np.testing.assert_allclose(out, smooth, atol=1e-9)
+    lim.reset(policy.standing_pose(np.r_[0, 0, 0.8, 1, 0, 0, 0, np.zeros(29)]))
+    step = np.tile(DEFAULT_Q, (50, 1))
+    step[1:, J["left_shoulder_pitch_joint"]] += 2.0  # a retargeting flip: 2 rad in one sample
+    out = np.array([lim._limited_joints(q) for q in step])[:, J["left_shoulder_pitch_joint"]] - DEFAULT_Q[J["left_shoulder_pitch_joint"]]
+    assert out[1] == pytest.approx(200.0 / REF_HZ ** 2)  # one sample of the acceleration limit
+    assert np.all(np.diff(out) >= -1e-12) and out.max() <= 2.0 + 1e-9  # no overshoot
+    assert out[-1] == pytest.approx(2.0)  # there within 50 samples (2 sqrt(2 / 200) = 0.2 s + rounding)
+    with pytest.raises(ValueError, match="joint_acc_max"):
+        Twist2Policy(joint_acc_max=-1.0, g1=policy.sim_g1)
+
+
+def test_start_standing_puts_the_robot_on_its_feet_not_on_the_first_frame(policy):
+    first = policy.standing_pose(np.r_[0.5, -0.3, 0.8, 1.0, 0.0, 0.0, 0.0, np.zeros(29)])
+    first[7:] = DEFAULT_Q + 0.3  # a first frame far from standing
+    first[2] = 0.7
+    sim = G1Sim("physics", policy=Twist2Policy(start_standing=True, g1=policy.sim_g1), harness=False)
+    sim.step(first)
+    # one 50 Hz step from the standing pose: still near it, far from the first frame
+    q = sim.data.qpos[sim.g1.qpos_adr]
+    assert np.abs(q - DEFAULT_Q).max() < 0.15 and np.abs(q - first[7:]).max() > 0.15
+    np.testing.assert_allclose(sim.data.qpos[:2], first[:2], atol=0.02)
+    plain = G1Sim("physics", policy=Twist2Policy(g1=policy.sim_g1), harness=False)
+    plain.step(first)  # the default: dropped onto the first frame, and still far from standing
+    assert np.abs(plain.data.qpos[plain.g1.qpos_adr] - DEFAULT_Q).max() > 0.2
+
+
 def test_missing_and_malformed_onnx_give_clear_errors(tmp_path):
     with pytest.raises(Twist2Error, match="not found"):
         load_session(tmp_path / "nope.onnx")
