@@ -79,7 +79,10 @@ FRAME_DIM = CMD_DIM + PROPRIO_DIM  # 127
 OBS_DIM = FRAME_DIM + HISTORY * FRAME_DIM + CMD_DIM  # 1432
 NUM_ACTIONS = 29
 
-EASE_S = 1.0  # blend from the reset pose into the reference (fall recovery, start)
+# blend from the reset pose into the reference (fall recovery, start): 2 s, not 1 s, because a
+# robot just put back standing and eased in over 1 s fell again on the hard takes; on all 28 G1
+# Moves takes 8 falls against 13 at the same joint error (docs/experiments/twist2.md)
+EASE_S = 2.0
 
 
 class Twist2Error(RuntimeError):

@@ -2,13 +2,14 @@
 and start-up options of ``robot.twist2.Twist2Policy`` (a companion of ``twist2_outer_loop.py``).
 
     python docs/experiments/twist2_feasible.py DATA [--loop P,PMAX,Y,YMAX,V,VTAU,REFTAU,DEADBAND]
-        [--acc RAD_S2] [--start-standing] [--onnx FILE] [--jitter RAD --seed N] [--takes NAME,NAME]
+        [--acc RAD_S2] [--start-standing] [--onnx FILE] [--jitter RAD --seed N] [--ease S] [--takes NAME,NAME]
         [--out FILE.json]
 
 ``--acc``: the joint-reference acceleration limit (0: off); ``--start-standing``: start each take
 from the standing pose and ease into its first frame; ``--onnx``: another checkpoint; ``--jitter``:
 seeded Gaussian noise of this standard deviation on the reference joints (no method change: how
-far the falls of one run move from a perturbation too small to see).
+far the falls of one run move from a perturbation too small to see); ``--ease``: the ease from a
+reset pose into the reference, s (``robot.twist2.EASE_S`` by default).
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ import numpy as np
 
 from robot.reference import load_reference
 from robot.run import simulate_reference
-from robot.twist2 import NO_OUTER_LOOP, OuterLoop, Twist2Policy
+from robot.twist2 import EASE_S, NO_OUTER_LOOP, OuterLoop, Twist2Policy
 
 KEYS = ("seconds", "falls", "tracking_error_rad", "root_distance_m_mean", "root_distance_m_max",
         "torque_saturation", "foot_slip_m_per_s", "sim_rtf")
@@ -33,6 +34,7 @@ def main() -> None:
     ap.add_argument("--acc", type=float, default=0.0)
     ap.add_argument("--start-standing", action="store_true")
     ap.add_argument("--onnx", type=Path, default=None)
+    ap.add_argument("--ease", type=float, default=EASE_S)
     ap.add_argument("--jitter", type=float, default=0.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--takes", default=None, help="only takes whose name contains one of these (comma-separated)")
@@ -50,7 +52,8 @@ def main() -> None:
         ref, _ = load_reference(f)
         if a.jitter > 0.0:
             ref[:, 7:] += np.random.default_rng([a.seed, len(rows)]).normal(0.0, a.jitter, ref[:, 7:].shape)
-        pol = Twist2Policy(onnx_path=a.onnx, outer_loop=loop, joint_acc_max=a.acc, start_standing=a.start_standing)
+        pol = Twist2Policy(onnx_path=a.onnx, outer_loop=loop, joint_acc_max=a.acc, start_standing=a.start_standing,
+                           ease_s=a.ease)
         _, m, log, _ = simulate_reference(ref, "physics", harness=False, policy=pol)
         r = {"id": f.stem, **{k: m[k] for k in KEYS}, "log": log[:5]}
         rows.append(r)
@@ -65,7 +68,7 @@ def main() -> None:
     if a.out:
         a.out.write_text(json.dumps({"loop": loop.__dict__, "acc": a.acc, "start_standing": a.start_standing,
                                      "onnx": str(a.onnx or "default"),
-                                     "jitter": a.jitter, "seed": a.seed, "total": total, "per_take": rows}, indent=1) + "\n")
+                                     "jitter": a.jitter, "seed": a.seed, "ease_s": a.ease, "total": total, "per_take": rows}, indent=1) + "\n")
 
 
 if __name__ == "__main__":
