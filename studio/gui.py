@@ -33,7 +33,10 @@ HINTS = {
             "glides after them.",
     "recentre": "Puts the camera back where it started, looking at both bodies.",
     "robot_mode": "The simulated Unitree G1: off; kinematic (the retargeted joint angles, no physics); physics "
-                  "(a 200 Hz PD simulation held up by a harness, costs more CPU).",
+                  "(a MuJoCo simulation driven by the tracker chosen below, costs more CPU).",
+    "robot_tracker": "Who moves the G1 in physics: the learned whole-body controller (TWIST2, 1 kHz physics, no "
+                     "harness: it falls if it cannot keep its balance, and gets up again), or the inverse-dynamics + PD "
+                     "tracker held up by a pelvis harness (the comparison; the plot shows the harness force).",
     "record": "Records what is shown from now until you press Stop; then the three downloads below are enabled.",
     "download_npz": "The recorded take as a motion .npz (joints, rotations, root, the settings that made it).",
     "download_bvh": "The recorded take as BVH, for animation tools (Blender and others).",
@@ -82,6 +85,7 @@ class GuiHandles:
     music_plot: Any
     latency_plot: Any
     robot_plot: Any
+    robot_tracker: Any = None  # physics tracker dropdown (studio.robot_link.TRACKERS labels)
 
 
 def md_text(s: Any) -> str:
@@ -202,6 +206,11 @@ def build_gui(server: Any, controls: Any, ranges: dict, track_labels: tuple[str,
     with gui.add_folder("Robot"):
         robot_mode_h = gui.add_dropdown("G1 mode", ("off", "kinematic", "physics"), initial_value=robot_mode,
                                         disabled=not robot_available, hint=HINTS["robot_mode"])
+        from studio.robot_link import DEFAULT_TRACKER, TRACKERS
+
+        robot_tracker_h = gui.add_dropdown("G1 physics tracker", tuple(TRACKERS.values()),
+                                           initial_value=TRACKERS[DEFAULT_TRACKER], disabled=not robot_available,
+                                           hint=HINTS["robot_tracker"])
         robot_note_h = gui.add_markdown(md_text(robot_note), visible=bool(robot_note))
 
     with gui.add_folder("Plots", expand_by_default=False):
@@ -240,7 +249,8 @@ def build_gui(server: Any, controls: Any, ranges: dict, track_labels: tuple[str,
     return GuiHandles(status, note_md, music_folder, track, upload, mic, play, mute, volume, music_note, demo,
                       record, record_note, download_npz, download_bvh, download_robot, numbers, errors,
                       guidance, beat_lock, hold, l_ctx, l_hist, window, steps, sampler, encoder, seed, reset, warnings, view,
-                      recentre, robot_mode_h, robot_note_h, music_plot, latency_plot, robot_plot)
+                      recentre, robot_mode_h, robot_note_h, music_plot, latency_plot, robot_plot,
+                      robot_tracker=robot_tracker_h)
 
 
 def label_to_sampler(label: str) -> str:
