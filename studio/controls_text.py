@@ -71,10 +71,12 @@ CONTROLS: dict[str, ControlText] = {
         "from where it is"),
     "robot_mode": ControlText(
         "G1 mode", "off / kinematic / physics (kinematic)",
-        "kinematic: the G1 takes the retargeted pose (mink IK); physics: MuJoCo tracks it",
-        "physics shows what a real robot could do (torque saturation, falls) for about {g1_ik_ms} ms of IK a frame "
-        "and a simulation at {g1_sim_rtf}× real time (the harnessed PD tracker, `discoforcing bench`; the page "
-        "shows the live figure); off saves both"),
+        "kinematic: the G1 takes the retargeted pose (mink IK); physics: MuJoCo, the G1 driven by the learned "
+        "TWIST2 controller on its own feet (no harness; it can fall, and stands up again), or by the harnessed "
+        "tracker chosen under *G1 physics tracker*",
+        "physics shows what a real robot could do (falls, tracking error, torque saturation) for about {g1_ik_ms} ms "
+        "of IK a frame and a simulation at {g1_twist2_rtf}× real time on one core (the learned controller; the "
+        "harnessed tracker {g1_sim_rtf}×; the page shows the live figure); off saves both"),
     "beat_lock": ControlText(
         "Beat lock", "0–0.95 (0.9)",
         "A causal beat tracker times the generated dance: it slows into each beat and speeds up between (every "

@@ -84,6 +84,10 @@ RESULTS: tuple[tuple[str, str, str], ...] = (
     ("G1 on 28 real dance takes (physics)", "tracking {g1_human_tracking_rad} rad, torque saturation {g1_human_saturation_pct} %, "
      "harness {g1_human_harness_pct} % of body weight (synthesized dance {g1_synth_tracking_rad} rad, {g1_synth_saturation_pct} %, "
      "{g1_synth_harness_pct} %)", "`discoforcing robot human --data data/g1moves --synth data/corpus --out docs/robot`"),
+    ("G1 on 28 real dance takes, learned controller (TWIST2), no harness", "{g1_twist2_clean_takes} of 28 takes with no fall "
+     "({g1_twist2_falls} falls, each stood up again), joints {g1_twist2_rad} rad, {g1_twist2_path_m} m off the reference path, "
+     "{g1_twist2_rtf}× real time on one core ([robot report](docs/robot/README.md))",
+     "`discoforcing robot human --data data/g1moves --out docs/robot/twist2 --policy twist2 --policy id`"),
     ("the studio for an hour, one browser, a scripted user", "memory +{soak_rss_mb} MB after the first 10 min; tick p50 "
      "{soak_tick_p50_ms} ms, p99 {soak_tick_p99_ms} ms; no tick over two frames, no music frame skipped, no error "
      "([record](docs/experiments/studio_soak.md))", "`python -m studio.bench --soak 60 --out soak.json`"),
