@@ -61,8 +61,10 @@ def test_performance_md_agrees_with_the_record_on_the_tick_and_the_g1():
     assert render("| G1 retargeting (mink IK) | {g1_ik_ms} ms per frame") in perf
     assert render("| G1 physics at 200 Hz with the pelvis harness | {g1_sim_rtf}× real time;") in perf
     assert render("| p50 {tick_p50_ms} ms, p99 {tick_p99_ms} ms; latency {latency_frames} frames ({latency_ms} ms) |") in perf
-    for wrong in ("1.3 ms of IK", "14× real time"):
-        assert wrong not in README
+    assert "1.3 ms of IK" not in README  # the figure an older README had beside the record's
+    # each physics speed the README gives is its tracker's: the learned controller's and the harness's
+    assert render("a simulation at {g1_twist2_rtf}× real time on one core (the learned controller; the harnessed "
+                  "tracker {g1_sim_rtf}×") in README
 
 
 @pytest.mark.parametrize("template", ["{missing_figure}"])
