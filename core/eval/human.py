@@ -172,11 +172,19 @@ def _clip_split(real_dir: Path, real: WindowSet) -> tuple[np.ndarray, np.ndarray
 
 
 def human_distance(real_dir: str | Path, sets: dict[str, tuple[str | Path, str | None]],
-                   window_s: float = WINDOW_S, n_splits: int = 20, seed: int = 0) -> dict[str, Any]:
-    """The distance-to-human-dance table (module doc). ``sets``: name -> (folder, split or None)."""
+                   window_s: float = WINDOW_S, n_splits: int = 20, seed: int = 0,
+                   reference: str = "train") -> dict[str, Any]:
+    """The distance-to-human-dance table (module doc). ``sets``: name -> (folder, split or None).
+    ``reference``: which half of the real takes the sets are measured against, ``train`` or
+    ``test``; a set made from the train takes (the human-move corpus, a model trained on it) is
+    measured against ``test``, the takes it never saw, and the other half is then the floor."""
+    if reference not in ("train", "test"):
+        raise ValueError(f"reference must be 'train' or 'test', got {reference!r}")
     real_dir = Path(real_dir)
     real, warns = featurize("real", set_files(real_dir), window_s)
     ref_c, held_c = _clip_split(real_dir, real)
+    if reference == "test":
+        ref_c, held_c = held_c, ref_c
     ref = real.subset(ref_c, "real (reference half)")
     held = real.subset(held_c, "real (held-out half)")
     feats = {}
@@ -210,7 +218,8 @@ def human_distance(real_dir: str | Path, sets: dict[str, tuple[str | Path, str |
                                "median": float(np.median([d[k] for d in ds]))}
                            for k in ("fid_k", "fid_g", "div_k", "div_g", "fid_k_in_place")
                            if all(d[k] is not None for d in ds)}
-    return {"real": str(real_dir), "window_s": window_s, "reference": {"clips": int(len(ref_c)), "windows": int(len(ref.kinetic)),
+    return {"real": str(real_dir), "window_s": window_s, "reference_split": reference,
+            "reference": {"clips": int(len(ref_c)), "windows": int(len(ref.kinetic)),
                                                                          "seconds": round(ref.seconds, 1)},
             "div_reference": {"div_k": _div(ref.kinetic, ref.kinetic), "div_g": _div(ref.geometric, ref.geometric)},
             "rows": rows, "resampled": resampled, "n_splits": n_splits, "seed": seed, "movement": movement,
@@ -234,8 +243,9 @@ def markdown(res: dict[str, Any], command: str = "", commit: str = "", notes: tu
         f"on non-overlapping {res['window_s']:g} s windows of every clip, z-scored by the reference's statistics",
         "(`core/eval/human.py`). Lower FID is closer to human dance.",
         "",
-        f"Reference: the `train` half of the real takes ({ref['clips']} takes, {ref['windows']} windows, {ref['seconds']:.0f} s).",
-        "The first row is the other half (held out, never seen by the reference): the split-half floor. A set at",
+        f"Reference: the `{res.get('reference_split', 'train')}` half of the real takes ({ref['clips']} takes, "
+        f"{ref['windows']} windows, {ref['seconds']:.0f} s).",
+        "The first row is the other half (never seen by the reference): the split-half floor. A set at",
         "the floor is as human as these features, at this sample size, can tell.",
         "",
         "| set | takes / clips | windows | FID_k [90 % interval] | KID_k [90 % interval] | FID_g | KID_g | FID_k in place "

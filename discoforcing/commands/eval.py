@@ -114,6 +114,9 @@ def register(subparsers) -> None:
     h.add_argument("--splits", type=int, default=20, help="[human] random halvings of the real takes (default 20)")
     h.add_argument("--doc", default=None, help="[human] write the page (and its .json beside it) here")
     h.add_argument("--note", action="append", default=[], help="[human] a paragraph to add to the page (repeatable)")
+    h.add_argument("--reference", default="train", choices=["train", "test"],
+                   help="[human] the half of the real takes to measure against (test for sets made from the train "
+                        "takes, e.g. the human-move corpus and models trained on it)")
     r = p.add_argument_group("recorded")
     r.add_argument("--excerpt-seconds", type=float, default=30.0,
                    help="[recorded] seconds from the middle of each song (default 30)")
@@ -343,12 +346,14 @@ def _human(args: argparse.Namespace) -> int:
         if ":" in rest and not Path(rest).exists():
             folder, _, split = rest.rpartition(":")
         sets[name] = (folder, split or None)
-    res = human_distance(args.ref, sets, window_s=args.window_s, n_splits=args.splits, seed=args.seed)
+    res = human_distance(args.ref, sets, window_s=args.window_s, n_splits=args.splits, seed=args.seed,
+                         reference=args.reference)
     if args.doc:
         cmd = ["discoforcing", "eval", "human", "--ref", str(args.ref)]
         for item in args.sets:
             cmd += ["--set", item]
-        cmd += ["--window-s", f"{args.window_s:g}", "--splits", str(args.splits), "--doc", str(args.doc)]
+        cmd += ["--window-s", f"{args.window_s:g}", "--splits", str(args.splits), "--reference", args.reference,
+                "--doc", str(args.doc)]
         try:
             commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                                     check=True).stdout.strip()

@@ -4,7 +4,7 @@ docs/experiments/human-moves.md). Run from the repository root:
     PYTHONPATH=. python docs/experiments/human_moves_eval.py generate NAME CHECKPOINT EVAL_CORPUS OUT_DIR
     PYTHONPATH=. python docs/experiments/human_moves_eval.py beats NAME CHECKPOINT CORPUS OUT.json
     PYTHONPATH=. python docs/experiments/human_moves_eval.py measure OUT.json REAL CORPUS_HM EVAL_HM \
-        [CORPUS_PROC EVAL_PROC] NAME=PRED_DIR ...
+        [procedural=EVAL_PROC] NAME=PRED_DIR ...
 
 - ``generate``: the shipped stream (beat lock, the checkpoint's default controls, sampling seed
   0 + i for clip i) on every clip of an evaluation corpus (``data synth --seed 100``: music that no
@@ -13,10 +13,14 @@ docs/experiments/human-moves.md). Run from the repository root:
 - ``beats``: BAS on those songs against their own beats, against another song's (chance) and the
   gain; the 12 scripted sessions (mute within 1 s, re-aligned within 2 beats after a switch) on the
   corpus's test split, sampling seed 0.
-- ``measure``: distance to the held-out real takes (``core.eval.human``: FID_k with its bootstrap
-  interval, KID_k, Div_k; the split-half floor of the real takes beside), and each model against its
+- ``measure``: distance to the held-out real takes (``core.eval.human`` with ``reference="test"``,
+  the takes no corpus here is cut from: FID_k with its bootstrap interval, KID_k, Div_k; the
+  split-half floor, the train takes against them, beside), and each model against its
   own corpus: the reference is the corpus's train split, the floor its own choreographer's dance to
   the evaluation songs (held out from the reference, as the model's are); the movement table.
+  ``procedural=EVAL_PROC``: the procedural choreographer's dance to the same songs (``data synth
+  --seed 100`` without ``--moves``), the baseline corpus row. Models whose name starts with
+  ``shipped`` learned from the procedural corpus and are not measured against the human-move one.
 """
 import json
 import sys
@@ -74,34 +78,30 @@ def _bas_rows(pred: Path) -> dict:
 
 def _measure(out: str, real: str, corpus_hm: str, eval_hm: str, rest: list[str]) -> None:
     from core.eval import human as H
-    from core.eval.movement import movement_table
 
-    proc = [a for a in rest if "=" not in a]
-    preds = dict(a.split("=", 1) for a in rest if "=" in a)
+    named = dict(a.split("=", 1) for a in rest)
+    proc = named.pop("procedural", None)
+    preds = named
     sets = {"corpus, human moves (evaluation songs)": (eval_hm, None)}
     if proc:
-        sets["corpus, procedural moves (evaluation songs)"] = (proc[1], None)
+        sets["corpus, procedural moves (evaluation songs)"] = (proc, None)
     sets.update({f"model {k}": (v, None) for k, v in preds.items()})
-    res = {"human": H.human_distance(real, sets, n_splits=10)}
-    # each set against a corpus: (reference train split, floor = the choreographer on the evaluation songs)
-    own = {}
-    for label, (cdir, edir, names) in {
-            "human moves": (corpus_hm, eval_hm, [k for k in preds if not k.startswith("shipped")]),
-            "procedural": (proc[0] if proc else None, proc[1] if proc else None, [k for k in preds if k.startswith("shipped")])}.items():
-        if cdir is None:
+    # the human-move corpus is cut from the train takes: every set is measured against the test takes
+    res = {"human": H.human_distance(real, sets, n_splits=10, reference="test")}
+    # each model against its own corpus: reference its train split, floor the choreographer on the evaluation songs
+    ref, _ = H.featurize("reference", H.set_files(corpus_hm, "train"))
+    floor, _ = H.featurize("floor", H.set_files(eval_hm, None))
+    own = {"floor (the corpus's choreographer, evaluation songs)": {**H.distance(floor, ref), "interval": H.intervals(floor, ref)}}
+    for k in preds:
+        if k.startswith("shipped"):
             continue
-        ref, _ = H.featurize("reference", H.set_files(cdir, "train"))
-        floor, _ = H.featurize("floor", H.set_files(edir, None))
-        rows = {"floor (the corpus's choreographer, evaluation songs)": {**H.distance(floor, ref), "interval": H.intervals(floor, ref)}}
-        for k in names:
-            ws, _ = H.featurize(k, H.set_files(preds[k], None))
-            rows[f"model {k}"] = {**H.distance(ws, ref), "interval": H.intervals(ws, ref)}
-        own[label] = rows
+        ws, _ = H.featurize(k, H.set_files(preds[k], None))
+        own[f"model {k}"] = {**H.distance(ws, ref), "interval": H.intervals(ws, ref)}
     res["own_corpus"] = own
     res["beats"] = {k: _bas_rows(Path(v)) for k, v in preds.items()}
     res["beats"]["corpus, human moves (evaluation songs)"] = _bas_rows(Path(eval_hm) / "motion")
     if proc:
-        res["beats"]["corpus, procedural moves (evaluation songs)"] = _bas_rows(Path(proc[1]) / "motion")
+        res["beats"]["corpus, procedural moves (evaluation songs)"] = _bas_rows(Path(proc) / "motion")
     res["command"] = "PYTHONPATH=. python docs/experiments/human_moves_eval.py " + " ".join(sys.argv[1:])
     Path(out).write_text(json.dumps(res, indent=1, default=float) + "\n")
     print(json.dumps({"movement": res["human"]["movement"], "beats": res["beats"]}, indent=1, default=float))
