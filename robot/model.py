@@ -96,19 +96,19 @@ def load_model(*, harness: bool = True, toe_sites: bool = False) -> mujoco.MjMod
     return spec.compile()
 
 
+def hinge_joints(m: mujoco.MjModel) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The model's hinge joints in order: names, qpos and dof addresses, lower and upper limits,
+    armature, and the actuator force limit (inf where the joint sets none)."""
+    js = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    return ([m.joint(j).name for j in js], m.jnt_qposadr[js].copy(), m.jnt_dofadr[js].copy(),
+            m.jnt_range[js, 0].copy(), m.jnt_range[js, 1].copy(), m.dof_armature[m.jnt_dofadr[js]].copy(),
+            np.where(m.jnt_actfrclimited[js], m.jnt_actfrcrange[js, 1], np.inf))
+
+
 def load_g1(*, harness: bool = True, toe_sites: bool = False) -> G1:
     """Load the model and collect joint names, limits, torque limits and PD gains."""
     m = load_model(harness=harness, toe_sites=toe_sites)
-    names, qadr, dadr, lo, hi, arm = [], [], [], [], [], []
-    for j in range(m.njnt):
-        if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
-            continue
-        names.append(m.joint(j).name)
-        qadr.append(m.jnt_qposadr[j])
-        dadr.append(m.jnt_dofadr[j])
-        lo.append(m.jnt_range[j, 0])
-        hi.append(m.jnt_range[j, 1])
-        arm.append(m.dof_armature[m.jnt_dofadr[j]])
+    names, qadr, dadr, lo, hi, arm, _ = hinge_joints(m)
     if tuple(names) != JOINT_NAMES:
         raise RuntimeError(f"{G1_XML}: unexpected joint order {names}")
     tau = np.zeros(len(names))

@@ -51,7 +51,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from robot.model import G1, JOINT_NAMES, _velocity_limit
+from robot.model import G1, JOINT_NAMES, _velocity_limit, hinge_joints
 from robot.sim import REF_HZ, Observation, Reference
 
 TWIST2_DIR = Path(__file__).resolve().parents[1] / "assets" / "twist2"
@@ -132,17 +132,7 @@ def load_twist2_g1(*, harness: bool = True, xml: Path = TWIST2_XML) -> G1:
     ``harness=True`` adds the product's pelvis harness (a mocap body ``harness`` and an inactive
     weld ``harness``, as in ``assets/g1/g1.xml``) so ``G1Sim(harness=...)`` works on it too."""
     m = copy.deepcopy(_compiled(str(xml), harness))  # each caller its own model; compiling the meshes takes seconds
-    names, qadr, dadr, lo, hi, arm, frc = [], [], [], [], [], [], []
-    for j in range(m.njnt):
-        if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
-            continue
-        names.append(m.joint(j).name)
-        qadr.append(m.jnt_qposadr[j])
-        dadr.append(m.jnt_dofadr[j])
-        lo.append(m.jnt_range[j, 0])
-        hi.append(m.jnt_range[j, 1])
-        arm.append(m.dof_armature[m.jnt_dofadr[j]])
-        frc.append(m.jnt_actfrcrange[j, 1] if m.jnt_actfrclimited[j] else np.inf)
+    names, qadr, dadr, lo, hi, arm, frc = hinge_joints(m)
     if tuple(names) != JOINT_NAMES:
         raise Twist2Error(f"{xml}: unexpected joint order {names}")
     return G1(model=m, joint_names=tuple(names), qpos_adr=np.asarray(qadr), dof_adr=np.asarray(dadr),
