@@ -68,6 +68,7 @@ def test_the_panel_does_not_move_while_the_readouts_change(studio, page):
     assert ys.max() - ys.min() < 1.0, f"the dance controls moved by {ys.max() - ys.min():.1f} px"
 
 
+@pytest.mark.slow  # ten presses took 4 minutes of Playwright's waiting on a loaded 2-core machine: `make test-all`
 def test_control_change_to_engine_time(studio, page, tmp_path):
     """From the key press on the Guidance slider to the engine's tick applying the new value:
     the path a user's change takes (browser -> websocket -> viser callback -> controls snapshot ->
