@@ -81,12 +81,6 @@ RESULTS: tuple[tuple[str, str, str], ...] = (
     ("distance to human dance (G1 Moves)", "FID_k / FID_g: real dance's own split-half floor {human_floor_fid_k} / "
      "{human_floor_fid_g}, synthesized corpus {human_corpus_fid_k} / {human_corpus_fid_g}, shipped model {human_model_fid_k} / "
      "{human_model_fid_g}", "`discoforcing eval human --ref data/g1moves --set ...` ([page](docs/report/human_dance.md))"),
-    ("dance cut from real takes (`data synth --moves`, 41 evaluation songs)", "mean joint speed {hm_corpus_speed} m/s "
-     "against the held-out real takes' {real_test_speed} (procedural corpus {proc_corpus_speed}, shipped model "
-     "{shipped_speed_eval}); FID_k to the held-out takes {hm_corpus_fid_k}, inside the split-half floor's interval "
-     "{hm_floor_fid_k_lo}–{hm_floor_fid_k_hi} (procedural corpus {proc_corpus_fid_k_test}, shipped model {shipped_fid_k_test}); "
-     "the shipped model is not yet retrained on it ([record](docs/experiments/human-moves.md))",
-     "`PYTHONPATH=. python docs/experiments/human_moves_eval.py measure ...`"),
     ("G1 on 28 real dance takes (physics)", "tracking {g1_human_tracking_rad} rad, torque saturation {g1_human_saturation_pct} %, "
      "harness {g1_human_harness_pct} % of body weight (synthesized dance {g1_synth_tracking_rad} rad, {g1_synth_saturation_pct} %, "
      "{g1_synth_harness_pct} %)", "`discoforcing robot human --data data/g1moves --synth data/corpus --out docs/robot`"),
