@@ -1,11 +1,13 @@
-"""The TWIST2 tracker with no harness on imported G1 Moves takes, with the reference-feasibility
-and start-up options of ``robot.twist2.Twist2Policy`` (a companion of ``twist2_outer_loop.py``).
+"""The TWIST2 tracker with no harness on imported G1 Moves takes, under one outer-loop setting and
+the reference-feasibility and start-up options of ``robot.twist2.Twist2Policy``.
 
-    python docs/experiments/twist2_feasible.py DATA [--loop P,PMAX,Y,YMAX,V,VTAU,REFTAU,DEADBAND]
+    python docs/experiments/twist2_feasible.py DATA [--loop none|default|P,PMAX,Y,YMAX,V,VTAU,REFTAU,DEADBAND]
         [--acc RAD_S2] [--start-standing] [--onnx FILE] [--jitter RAD --seed N] [--ease S] [--takes NAME,NAME]
         [--out FILE.json]
 
-``--acc``: the joint-reference acceleration limit (0: off); ``--start-standing``: start each take
+DATA is a ``discoforcing data import-g1moves`` folder; ``--loop`` gives ``robot.twist2.OuterLoop``'s
+fields in order (``none``: the bare command, no position or heading feedback; ``default``: the
+shipped loop). ``--acc``: the joint-reference acceleration limit (0: off); ``--start-standing``: start each take
 from the standing pose and ease into its first frame; ``--onnx``: another checkpoint; ``--jitter``:
 seeded Gaussian noise of this standard deviation on the reference joints (no method change: how
 far the falls of one run move from a perturbation too small to see); ``--ease``: the ease from a
@@ -44,7 +46,7 @@ def main() -> None:
             else OuterLoop(*[float(x) for x in a.loop.split(",")]))
     files = sorted((a.data / "robot").glob("*.npz"))
     if a.takes:
-        files = [f for f in files if any(k == f.stem for k in a.takes.split(","))]
+        files = [f for f in files if any(k in f.stem for k in a.takes.split(","))]
     if not files:
         raise SystemExit(f"{a.data}: no robot/*.npz references")
     rows = []
